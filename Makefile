@@ -1,0 +1,39 @@
+# Two commands set everything up on a fresh machine:
+#   make demo   installs the runtime (no torch) and runs `bislim6d predict` with the
+#               shipped model on the example images
+#   make test   installs runtime and training extras and runs lint + the test suite
+PYTHON ?= python3
+RUNTIME_VENV := .venv-runtime
+FULL_VENV := .venv
+DEMO_MODEL := models/bislim6d_lmo_n416.onnx
+
+.PHONY: demo test lint runtime-env full-env clean
+
+$(RUNTIME_VENV)/bin/python:
+	$(PYTHON) -m venv $(RUNTIME_VENV)
+
+$(FULL_VENV)/bin/python:
+	$(PYTHON) -m venv $(FULL_VENV)
+
+runtime-env: $(RUNTIME_VENV)/bin/python
+	$(RUNTIME_VENV)/bin/pip install -q -e ".[test]"
+
+# torch is pinned to 2.13.0 (a CPU build on this machine's disk) by the [train] extra.
+full-env: $(FULL_VENV)/bin/python
+	$(FULL_VENV)/bin/pip install -q -e ".[train,test]"
+
+demo: runtime-env
+	$(RUNTIME_VENV)/bin/bislim6d predict $(DEMO_MODEL) examples/images --camera examples/camera.json
+
+lint: full-env
+	$(FULL_VENV)/bin/ruff check .
+	$(FULL_VENV)/bin/ruff format --check .
+
+# The runtime's tests run where torch is not installed; the rest where it is.
+test: runtime-env full-env lint
+	$(RUNTIME_VENV)/bin/python -c "import sys, bislim6d.runtime.cli; assert 'torch' not in sys.modules"
+	$(RUNTIME_VENV)/bin/python -m pytest tests/runtime -q
+	$(FULL_VENV)/bin/python -m pytest tests -q --ignore=tests/runtime
+
+clean:
+	rm -rf $(RUNTIME_VENV) $(FULL_VENV) runs

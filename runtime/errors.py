@@ -1,0 +1,23 @@
+"""Errors the runtime raises for bad input: each names the file and the problem."""
+
+from __future__ import annotations
+
+
+class Bislim6dError(Exception):
+    """Base class: a problem with the user's input that deserves one clear line."""
+
+
+class ModelFormatError(Bislim6dError):
+    """An ONNX file that is missing, unreadable, or not a bislim6d model."""
+
+
+class CameraError(Bislim6dError):
+    """Camera intrinsics that are missing or malformed."""
+
+
+class DatasetError(Bislim6dError):
+    """A BOP dataset, mesh or label file that is missing or malformed."""
+
+
+class ImageReadError(Bislim6dError):
+    """An image file that could not be decoded."""
