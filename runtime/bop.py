@@ -100,7 +100,9 @@ def read_models_info(models_dir: str | Path) -> dict[int, ObjectModel]:
             raise DatasetError(
                 f"{models_dir / 'models_info.json'}: object {key!r} lacks diameter or box ({exc})"
             ) from None
-        sym_d = [np.array(s, np.float64).reshape(4, 4) for s in entry.get("symmetries_discrete", [])]
+        sym_d = [
+            np.array(s, np.float64).reshape(4, 4) for s in entry.get("symmetries_discrete", [])
+        ]
         mesh_path = models_dir / f"obj_{obj_id:06d}.ply"
         objects[obj_id] = ObjectModel(
             obj_id, diameter, box_min, box_size, sym_d,
@@ -189,7 +191,11 @@ def read_scene(scene_dir: str | Path, default_K: np.ndarray | None = None) -> li
     """All annotated frames of one BOP scene folder, sorted by image id."""
     scene_dir = Path(scene_dir)
     gt_all = read_json(scene_dir / "scene_gt.json")
-    cams = read_json(scene_dir / "scene_camera.json") if (scene_dir / "scene_camera.json").is_file() else {}
+    cams = (
+        read_json(scene_dir / "scene_camera.json")
+        if (scene_dir / "scene_camera.json").is_file()
+        else {}
+    )
     info_path = scene_dir / "scene_gt_info.json"
     infos = read_json(info_path) if info_path.is_file() else {}
     try:
@@ -274,7 +280,8 @@ class BopDataset:
     def _find_split(self) -> str:
         candidates = sorted(
             p.name for p in self.root.iterdir()
-            if p.is_dir() and any((s / "scene_gt.json").is_file() for s in p.iterdir() if s.is_dir())
+            if p.is_dir()
+            and any((s / "scene_gt.json").is_file() for s in p.iterdir() if s.is_dir())
         )  # fmt: skip
         if len(candidates) != 1:
             raise DatasetError(

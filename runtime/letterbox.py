@@ -1,0 +1,79 @@
+"""Letterboxing: fit an image into the network input keeping its aspect ratio.
+
+The image is resized by one scale ``s = min(H / h, W / w)`` to ``(round(h s), round(w s))``,
+centred on an (H, W) canvas and the border filled with the pad value. Pixel coordinates
+follow OpenCV's convention (pixel centres at integers) and its resize's half-pixel
+alignment, so a point at original pixel ``x`` lands at ``(x + 0.5) sx - 0.5 + pad_x`` with
+``sx = new_w / w`` (likewise for y), and ``Letterbox.to_original`` inverts this exactly.
+The torch side builds its training targets with the same ``Letterbox.to_input``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Letterbox:
+    """The mapping between original image pixels and letterboxed input pixels.
+
+    Attributes:
+        image_size: (h, w) px of the original image.
+        input_size: (H, W) px of the network input.
+        resized: (new_h, new_w) px of the scaled image inside the input.
+        offset: (pad_top, pad_left) px of the scaled image inside the input.
+    """
+
+    image_size: tuple[int, int]
+    input_size: tuple[int, int]
+    resized: tuple[int, int]
+    offset: tuple[int, int]
+
+    @classmethod
+    def fit(cls, image_size: tuple[int, int], input_size: tuple[int, int]) -> Letterbox:
+        """The letterbox of an (h, w) image into an (H, W) input."""
+        h, w = (int(v) for v in image_size)
+        H, W = (int(v) for v in input_size)
+        scale = min(H / h, W / w)
+        new_h, new_w = max(1, round(h * scale)), max(1, round(w * scale))
+        return cls((h, w), (H, W), (new_h, new_w), ((H - new_h) // 2, (W - new_w) // 2))
+
+    @property
+    def scale_xy(self) -> np.ndarray:
+        """(2,) per-axis scale (sx, sy) from original to input pixels."""
+        return np.array(
+            [self.resized[1] / self.image_size[1], self.resized[0] / self.image_size[0]]
+        )
+
+    @property
+    def offset_xy(self) -> np.ndarray:
+        """(2,) (pad_left, pad_top) px."""
+        return np.array([self.offset[1], self.offset[0]], np.float64)
+
+    def to_input(self, points: np.ndarray) -> np.ndarray:
+        """Original pixels (..., 2) -> letterboxed input pixels (..., 2), float64."""
+        points = np.asarray(points, np.float64)
+        return (points + 0.5) * self.scale_xy - 0.5 + self.offset_xy
+
+    def to_original(self, points: np.ndarray) -> np.ndarray:
+        """Letterboxed input pixels (..., 2) -> original pixels (..., 2), float64."""
+        points = np.asarray(points, np.float64)
+        return (points - self.offset_xy + 0.5) / self.scale_xy - 0.5
+
+    def apply(self, image: np.ndarray, pad_value: int = 114) -> np.ndarray:
+        """Letterbox an (h, w, 3) uint8 image into an (H, W, 3) uint8 canvas."""
+        if image.shape[:2] != self.image_size:
+            raise ValueError(f"image is {image.shape[:2]}, letterbox made for {self.image_size}")
+        H, W = self.input_size
+        canvas = np.full((H, W, image.shape[2]), pad_value, np.uint8)
+        new_h, new_w = self.resized
+        if (new_h, new_w) == self.image_size:
+            resized = image
+        else:
+            resized = cv2.resize(image, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
+        top, left = self.offset
+        canvas[top : top + new_h, left : left + new_w] = resized
+        return canvas

@@ -1,0 +1,102 @@
+"""Pose from 2D-3D keypoint correspondences with OpenCV's PnP solvers.
+
+Methods: ``sqpnp`` (default; never failed in the measurements of REFERENCE.md section 5),
+``epnp``, ``iterative`` (Levenberg-Marquardt from OpenCV's own initialisation; can fail
+without a guess) and ``ransac`` (EPnP inside RANSAC, then SQPnP on the inliers). Any of them
+can be followed by ``solvePnPRefineLM``. Degenerate input (non-finite or collapsed
+keypoints) and implausible output (object behind the camera, non-finite pose) give a
+result with ``ok=False`` instead of an exception.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+PNP_METHODS = ("sqpnp", "epnp", "iterative", "ransac")
+_FLAGS = {
+    "sqpnp": cv2.SOLVEPNP_SQPNP,
+    "epnp": cv2.SOLVEPNP_EPNP,
+    "iterative": cv2.SOLVEPNP_ITERATIVE,
+}
+MIN_KEYPOINT_SPREAD_PX = 1.0  # keypoints spanning less than this are treated as collapsed
+
+
+@dataclass
+class Pose:
+    """A PnP result.
+
+    Attributes:
+        R: (3, 3) rotation model -> camera (identity when not ok).
+        t: (3,) mm translation model -> camera (zeros when not ok).
+        ok: False when the solver failed or the input was degenerate.
+    """
+
+    R: np.ndarray = field(default_factory=lambda: np.eye(3))
+    t: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ok: bool = False
+
+
+@dataclass(frozen=True)
+class PnPSolver:
+    """Solve poses with one method.
+
+    Args:
+        method: one of ``PNP_METHODS``.
+        refine: run ``solvePnPRefineLM`` after the solver.
+        ransac_reprojection_px: inlier threshold of the RANSAC method.
+    """
+
+    method: str = "sqpnp"
+    refine: bool = False
+    ransac_reprojection_px: float = 8.0
+
+    def __post_init__(self) -> None:
+        if self.method not in PNP_METHODS:
+            raise ValueError(f"unknown PnP method {self.method!r}; choose from {PNP_METHODS}")
+
+    def __call__(self, object_points: np.ndarray, image_points: np.ndarray, K: np.ndarray) -> Pose:
+        """Pose from object points (P, 3) mm and their pixels (P, 2) under intrinsics K (3, 3)."""
+        obj = np.ascontiguousarray(object_points, np.float64).reshape(-1, 3)
+        img = np.ascontiguousarray(image_points, np.float64).reshape(-1, 1, 2)
+        K = np.ascontiguousarray(K, np.float64)
+        if not _usable(obj, img):
+            return Pose()
+        try:
+            found, rvec, tvec = self._solve(obj, img, K)
+            if found and self.refine:
+                rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, None, rvec, tvec)
+        except cv2.error:
+            return Pose()
+        if not found:
+            return Pose()
+        R = cv2.Rodrigues(rvec)[0]
+        t = tvec.reshape(3)
+        in_front = np.all((obj @ R.T + t)[:, 2] > 0)
+        if not (in_front and np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+            return Pose()
+        return Pose(R, t, True)
+
+    def _solve(self, obj: np.ndarray, img: np.ndarray, K: np.ndarray) -> tuple:
+        if self.method != "ransac":
+            return cv2.solvePnP(obj, img, K, None, flags=_FLAGS[self.method])
+        found, rvec, tvec, inliers = cv2.solvePnPRansac(
+            obj, img, K, None, reprojectionError=self.ransac_reprojection_px,
+            flags=cv2.SOLVEPNP_EPNP,
+        )  # fmt: skip
+        if found and inliers is not None and len(inliers) >= 4:
+            idx = inliers.ravel()
+            found, rvec, tvec = cv2.solvePnP(obj[idx], img[idx], K, None, flags=cv2.SOLVEPNP_SQPNP)
+        return found, rvec, tvec
+
+
+def _usable(obj: np.ndarray, img: np.ndarray) -> bool:
+    """Enough finite, non-collapsed correspondences for a pose."""
+    if len(obj) < 4 or len(obj) != len(img):
+        return False
+    if not (np.all(np.isfinite(obj)) and np.all(np.isfinite(img))):
+        return False
+    spread = img.reshape(-1, 2).max(axis=0) - img.reshape(-1, 2).min(axis=0)
+    return bool(np.all(spread >= MIN_KEYPOINT_SPREAD_PX))
