@@ -1,0 +1,127 @@
+"""Per-instance masks and the BOP ``scene_gt_info`` entries of a rendered scene."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .primitives import box_mesh
+from .renderer import Renderer
+from .scene import Placed
+
+_UNIT_BOX = box_mesh().vertices  # corners of the unit cube (each repeated), for distractors
+
+
+@dataclass
+class InstanceMasks:
+    """Masks and statistics of one object instance.
+
+    Attributes:
+        full: (H, W) bool, the whole silhouette inside the image (ignoring occlusion).
+        visible: (H, W) bool, its visible part.
+        info: BOP scene_gt_info entry (bbox_obj may extend outside the image).
+    """
+
+    full: np.ndarray
+    visible: np.ndarray
+    info: dict
+
+
+def bbox_xywh(mask: np.ndarray, x0: int = 0, y0: int = 0) -> list[int]:
+    """BOP box [x, y, w, h] px of a mask's True pixels, offset by (x0, y0); [-1]*4 if empty."""
+    rows, cols = np.any(mask, axis=1), np.any(mask, axis=0)
+    if not rows.any():
+        return [-1, -1, -1, -1]
+    y_lo, y_hi = np.flatnonzero(rows)[[0, -1]]
+    x_lo, x_hi = np.flatnonzero(cols)[[0, -1]]
+    return [int(x0 + x_lo), int(y0 + y_lo), int(x_hi - x_lo + 1), int(y_hi - y_lo + 1)]
+
+
+def projected_window(points_cam: np.ndarray, K: np.ndarray) -> tuple[int, int, int, int]:
+    """Pixel window (x0, y0, x1, y1), inclusive, holding the projection of camera points (N, 3)."""
+    uv = points_cam @ K.T
+    uv = uv[:, :2] / uv[:, 2:3]
+    lo, hi = np.floor(uv.min(axis=0)).astype(int) - 1, np.ceil(uv.max(axis=0)).astype(int) + 1
+    return int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])
+
+
+def _corners_cam(p: Placed, box_corners: dict[str, np.ndarray]) -> np.ndarray:
+    item = p.item
+    corners = box_corners[item.key] if p.obj_id is not None else _UNIT_BOX
+    return (corners * item.scale) @ item.R.T + item.t
+
+
+def _overlaps(a: tuple, b: tuple) -> bool:
+    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
+
+
+def _may_occlude(front: Placed, back: Placed) -> bool:
+    """False when ``front``'s bounding sphere lies wholly behind ``back``'s (in depth)."""
+    return front.centre[2] - front.radius < back.centre[2] + back.radius
+
+
+def instance_masks(
+    renderer: Renderer,
+    K: np.ndarray,
+    placed: list[Placed],
+    labels: np.ndarray,
+    box_corners: dict[str, np.ndarray],
+) -> list[InstanceMasks]:
+    """Full and visible masks of every object instance of a rendered scene.
+
+    The full silhouette is rendered alone in the window of the instance's projected 3D box
+    (reaching past the image if need be) unless nothing else can cover it there and the
+    window lies inside the image, in which case it equals the visible mask.
+
+    Args:
+        renderer: the renderer that drew ``labels``.
+        K: (3, 3) intrinsics.
+        placed: the scene (objects carry labels 1..n, distractors DISTRACTOR_LABEL).
+        labels: (H, W) uint8 label image from ``Renderer.render``.
+        box_corners: per mesh key, (8, 3) mm corners of the model's 3D box.
+    """
+    height, width = labels.shape
+    windows = [projected_window(_corners_cam(p, box_corners), K) for p in placed]
+    results = []
+    for i, p in enumerate(placed):
+        if p.obj_id is None:
+            continue
+        visible = labels == p.item.label
+        win = windows[i]
+        inside = win[0] >= 0 and win[1] >= 0 and win[2] < width and win[3] < height
+        alone = not any(
+            _overlaps(win, w) and _may_occlude(placed[j], p)
+            for j, w in enumerate(windows)
+            if j != i
+        )
+        if inside and alone:
+            full, count_all, bbox_obj = visible, int(visible.sum()), bbox_xywh(visible)
+        else:
+            x0, y0 = max(win[0], -width), max(win[1], -height)
+            x1, y1 = min(win[2], 2 * width - 1), min(win[3], 2 * height - 1)
+            window_mask = renderer.render_silhouette(K, p.item, (x0, y0, x1 - x0 + 1, y1 - y0 + 1))
+            full = _paste(window_mask, x0, y0, width, height)
+            count_all, bbox_obj = int(window_mask.sum()), bbox_xywh(window_mask, x0, y0)
+        count_visib = int(visible.sum())
+        info = {
+            "bbox_obj": bbox_obj,
+            "bbox_visib": bbox_xywh(visible),
+            "px_count_all": count_all,
+            "px_count_valid": int(full.sum()),
+            "px_count_visib": count_visib,
+            "visib_fract": count_visib / count_all if count_all else 0.0,
+        }
+        results.append(InstanceMasks(full, visible, info))
+    return results
+
+
+def _paste(window_mask: np.ndarray, x0: int, y0: int, width: int, height: int) -> np.ndarray:
+    """The part of a window mask (h, w) at image offset (x0, y0) inside the image (H, W)."""
+    full = np.zeros((height, width), bool)
+    h, w = window_mask.shape
+    ix0, iy0 = max(x0, 0), max(y0, 0)
+    ix1, iy1 = min(x0 + w, width), min(y0 + h, height)
+    if ix1 > ix0 and iy1 > iy0:
+        full[iy0:iy1, ix0:ix1] = window_mask[iy0 - y0 : iy1 - y0, ix0 - x0 : ix1 - x0]
+    return full

@@ -1,0 +1,214 @@
+"""``bislim6d synth MODELS OUT``: render a synthetic BOP training set from meshes."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import click
+import numpy as np
+from bislim6d.runtime.bop import read_json
+from bislim6d.runtime.camera import load_camera
+from bislim6d.runtime.errors import CameraError, DatasetError
+
+from .backgrounds import find_backgrounds
+from .objects import UNITS_MM, load_objects, write_models
+from .pipeline import SynthJob, check_resumable, render_dataset
+from .scene import SceneConfig
+from .writer import Layout, write_json_atomic
+
+SETTINGS_FILE = "synth_settings.json"
+
+
+def _range(text: str, kind: type, name: str) -> tuple:
+    try:
+        lo, _, hi = text.partition("-")
+        low, high = kind(lo), kind(hi or lo)
+    except ValueError:
+        raise click.BadParameter(f"expected MIN-MAX, got {text!r}", param_hint=name) from None
+    if low < 0 or high < low:
+        raise click.BadParameter(f"need 0 <= MIN <= MAX, got {text!r}", param_hint=name)
+    return low, high
+
+
+def _size(text: str | None) -> tuple[int, int] | None:
+    if text is None:
+        return None
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected WxH, got {text!r}", param_hint="--size") from None
+    if width < 16 or height < 16:
+        raise click.BadParameter(f"image size {text} is too small", param_hint="--size")
+    return width, height
+
+
+def _camera(path: Path | None, size: tuple[int, int] | None) -> tuple[np.ndarray, tuple[int, int]]:
+    """K (3, 3) and image size from --camera/--size (defaults: 640x480, LM-O-like focal length)."""
+    if path is None:
+        width, height = size or (640, 480)
+        f = 0.894 * width
+        return np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]]), (width, height)
+    K = load_camera(path)
+    data = json.loads(path.read_text())
+    stored = (
+        (int(data["width"]), int(data["height"])) if "width" in data and "height" in data else None
+    )
+    if size and stored and size != stored:
+        raise CameraError(
+            f"{path}: camera is for {stored[0]}x{stored[1]} images, --size asks {size[0]}x{size[1]}"
+        )
+    return K, size or stored or (640, 480)
+
+
+def _object_ids(text: str | None) -> list[int] | None:
+    if not text:
+        return None
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(
+            f"expected comma-separated ids, got {text!r}", param_hint="--objects"
+        ) from None
+
+
+@click.command("synth")
+@click.argument("models", type=click.Path(exists=True, path_type=Path))
+@click.argument("out", type=click.Path(path_type=Path))
+@click.option(
+    "--n",
+    "n_images",
+    type=click.IntRange(1),
+    default=1000,
+    show_default=True,
+    help="Images to render.",
+)
+@click.option(
+    "--seed", type=int, default=0, show_default=True, help="Base seed; image i uses (seed, i)."
+)
+@click.option("--objects", "objects_text", help="Comma-separated obj ids to use (default: all).")
+@click.option(
+    "--unit",
+    type=click.Choice(sorted(UNITS_MM)),
+    default="mm",
+    show_default=True,
+    help="Unit of a single mesh file (BOP models folders are mm).",
+)
+@click.option(
+    "--camera",
+    "camera_path",
+    type=click.Path(exists=True, dir_okay=False, path_type=Path),
+    help="Camera JSON (fx, fy, cx, cy [, width, height]) or a BOP camera.json.",
+)
+@click.option("--size", "size_text", help="Image size WxH (default: the camera's, else 640x480).")
+@click.option(
+    "--backgrounds",
+    "backgrounds_dir",
+    type=click.Path(path_type=Path),
+    help="Folder of background photos (default: procedural backgrounds).",
+)
+@click.option(
+    "--objects-per-image",
+    default="3-8",
+    show_default=True,
+    help="MIN-MAX object instances per image.",
+)
+@click.option(
+    "--distractors",
+    default="0-4",
+    show_default=True,
+    help="MIN-MAX primitive distractors per image.",
+)
+@click.option(
+    "--distance", default="350-1500", show_default=True, help="MIN-MAX object distance, mm."
+)
+@click.option(
+    "--workers", type=click.IntRange(1), default=None, help="Render processes (default: CPU count)."
+)
+@click.option(
+    "--format", "fmt", type=click.Choice(["jpg", "png"]), default="jpg", show_default=True
+)
+@click.option(
+    "--scene-size",
+    type=click.IntRange(1),
+    default=1000,
+    show_default=True,
+    help="Images per scene folder (resumable chunk).",
+)
+@click.option("--split", default="train_pbr", show_default=True, help="Split folder name.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def synth(
+    models,
+    out,
+    n_images,
+    seed,
+    objects_text,
+    unit,
+    camera_path,
+    size_text,
+    backgrounds_dir,
+    objects_per_image,
+    distractors,
+    distance,
+    workers,
+    fmt,
+    scene_size,
+    split,
+    quiet,
+) -> None:
+    """Render a synthetic BOP dataset of MODELS (a BOP models/ folder or one .ply) into OUT.
+
+    Rerunning the same command resumes: finished images and scenes are kept.
+    """
+    K, size = _camera(camera_path, _size(size_text))
+    per_image = _range(objects_per_image, int, "--objects-per-image")
+    if per_image[1] < 1:
+        raise click.BadParameter(
+            "need at least one object per image", param_hint="--objects-per-image"
+        )
+    scene = SceneConfig(
+        objects_per_image=per_image,
+        distractors=_range(distractors, int, "--distractors"),
+        distance_mm=_range(distance, float, "--distance"),
+    )
+    if scene.distance_mm[0] < 50:
+        raise click.BadParameter(
+            "objects closer than 50 mm cannot be rendered", param_hint="--distance"
+        )
+    backgrounds = find_backgrounds(backgrounds_dir) if backgrounds_dir else []
+    objects = load_objects(models, unit, _object_ids(objects_text))
+    layout = Layout(out, split, scene_size, fmt)
+    job = SynthJob(
+        K.tolist(), size, seed, scene, tuple(str(p.resolve()) for p in backgrounds), layout
+    )
+    settings = {"n": n_images, "objects": [o.obj_id for o in objects], **job.settings()}
+    _prepare(out, settings)
+    write_models(objects, Path(models), out / "models")
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    camera = {
+        "cx": cx,
+        "cy": cy,
+        "depth_scale": 1.0,
+        "fx": fx,
+        "fy": fy,
+        "height": size[1],
+        "width": size[0],
+    }
+    write_json_atomic(out / "camera.json", camera)
+    count = render_dataset(
+        job, objects, n_images, workers or os.cpu_count() or 1, progress=not quiet
+    )
+    click.echo(f"{out}: {n_images} images ({count} rendered now) of objects {settings['objects']}")
+
+
+def _prepare(out: Path, settings: dict) -> None:
+    """Create OUT, or check that an existing OUT was rendered with the same settings."""
+    settings_path = out / SETTINGS_FILE
+    if out.exists() and any(out.iterdir()) and not settings_path.is_file():
+        raise DatasetError(
+            f"{out}: folder exists and is not a synth output; choose an empty or new folder"
+        )
+    check_resumable(settings_path, settings, read_json)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(settings_path, settings)

@@ -1,0 +1,190 @@
+"""Render a whole synthetic dataset: per-image seeds, a worker pool, resumable chunks.
+
+Image ``i`` depends only on (seed, i): its generator is ``default_rng([seed, i])``, so any
+subset of images (a chunk, a resumed run, another worker count) comes out identical.
+Each worker process owns its own EGL context and does everything for its images
+(scene, rendering, masks, compositing, encoding, writing); the parent only tracks
+progress and merges each finished scene's records into its JSON files.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections import Counter
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from bislim6d.runtime.errors import DatasetError
+from bislim6d.runtime.keypoints import keypoints_from_vertices
+from tqdm import tqdm
+
+from .annotate import instance_masks
+from .backgrounds import BackgroundSource, load_backgrounds
+from .compositing import camera_effects, composite
+from .lighting import sample_lighting
+from .objects import SynthObject
+from .primitives import PRIMITIVES
+from .renderer import Renderer
+from .scene import SceneConfig, sample_scene
+from .writer import Layout
+
+
+@dataclass(frozen=True)
+class SynthJob:
+    """Everything that fixes the images of a dataset (besides the objects).
+
+    Attributes:
+        K: (3, 3) intrinsics as nested lists.
+        size: (width, height) px.
+        seed: base seed.
+        scene: scene sampling settings.
+        backgrounds: background image paths (empty: procedural backgrounds).
+        layout: where the files go.
+    """
+
+    K: list
+    size: tuple[int, int]
+    seed: int
+    scene: SceneConfig
+    backgrounds: tuple[str, ...]
+    layout: Layout
+
+    def settings(self) -> dict:
+        """JSON-able description used to refuse resuming with different settings."""
+        scene = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.scene).items()}
+        return {
+            "K": self.K, "size": list(self.size), "seed": self.seed, "scene": scene,
+            "backgrounds": list(self.backgrounds), "format": self.layout.fmt,
+            "scene_size": self.layout.scene_size, "split": self.layout.split,
+        }  # fmt: skip
+
+
+class ImageRenderer:
+    """Renders and writes single images; one per process (it holds a GL context)."""
+
+    def __init__(self, job: SynthJob, objects: list[SynthObject]) -> None:
+        self.job, self.objects = job, objects
+        self.K = np.array(job.K, np.float64)
+        self.renderer = Renderer(*job.size)
+        self.box_corners = {}
+        for obj in objects:
+            self.renderer.add_mesh(str(obj.obj_id), obj.mesh)
+            self.box_corners[str(obj.obj_id)] = keypoints_from_vertices(obj.mesh.vertices)[1:]
+        for name, make in PRIMITIVES.items():
+            self.renderer.add_mesh(name, make())
+        images = load_backgrounds([Path(p) for p in job.backgrounds], job.size)
+        self.backgrounds = BackgroundSource(images, job.size)
+
+    def render(self, index: int) -> dict:
+        """Image ``index``: RGB (H, W, 3) uint8, masks and its BOP record (not written)."""
+        rng = np.random.default_rng([self.job.seed, index])
+        placed = sample_scene(rng, self.job.scene, self.objects, self.K, self.job.size)
+        light = sample_lighting(rng)
+        background = self.backgrounds.sample(rng)
+        render, labels = self.renderer.render(self.K, [p.item for p in placed], light)
+        masks = instance_masks(self.renderer, self.K, placed, labels, self.box_corners)
+        rgb = camera_effects(rng, composite(render, labels, background))
+        # Instances with no visible pixel (outside the image or hidden) are not annotated.
+        instances = [p for p in placed if p.obj_id is not None]
+        kept = [(p, m) for p, m in zip(instances, masks, strict=True) if m.info["px_count_visib"]]
+        record = {
+            "gt": [
+                {
+                    "cam_R_m2c": p.item.R.reshape(-1).tolist(),
+                    "cam_t_m2c": p.item.t.tolist(),
+                    "obj_id": p.obj_id,
+                }
+                for p, _ in kept
+            ],
+            "camera": {"cam_K": self.K.reshape(-1).tolist(), "depth_scale": 1.0},
+            "gt_info": [m.info for _, m in kept],
+        }
+        masks = [m for _, m in kept]
+        return {
+            "rgb": rgb,
+            "masks": [m.full for m in masks],
+            "visible": [m.visible for m in masks],
+            "record": record,
+        }
+
+    def write(self, index: int) -> int:
+        """Render image ``index`` and write its files; returns the index."""
+        out = self.render(index)
+        self.job.layout.write_image(index, out["rgb"], out["masks"], out["visible"], out["record"])
+        return index
+
+
+_WORKER: ImageRenderer | None = None
+
+
+def _init_worker(job: SynthJob, objects: list[SynthObject]) -> None:
+    global _WORKER
+    _WORKER = ImageRenderer(job, objects)
+
+
+def _work(index: int) -> int:
+    assert _WORKER is not None
+    return _WORKER.write(index)
+
+
+def render_dataset(
+    job: SynthJob, objects: list[SynthObject], n: int, workers: int, progress: bool = True
+) -> int:
+    """Render images 0..n-1 that are not yet written, then close every complete scene.
+
+    Returns:
+        the number of images rendered by this call.
+    """
+    layout = job.layout
+    open_scenes = sorted({layout.locate(i)[0] for i in range(n)} - _done_scenes(layout, n))
+    pending = [
+        i for i in range(n) if layout.locate(i)[0] in open_scenes and not layout.image_done(i)
+    ]
+    remaining = Counter(layout.locate(i)[0] for i in pending)
+    for scene_id in open_scenes:
+        if remaining[scene_id] == 0:
+            _finish(layout, scene_id, n)
+    bar = tqdm(total=n, initial=n - len(pending), unit="img", disable=not progress, desc="synth")
+    if pending:
+        for index in _run(job, objects, pending, workers):
+            bar.update(1)
+            scene_id = layout.locate(index)[0]
+            remaining[scene_id] -= 1
+            if remaining[scene_id] == 0:
+                _finish(layout, scene_id, n)
+    bar.close()
+    return len(pending)
+
+
+def _done_scenes(layout: Layout, n: int) -> set[int]:
+    return {s for s in range(layout.locate(n - 1)[0] + 1) if layout.scene_done(s)} if n else set()
+
+
+def _finish(layout: Layout, scene_id: int, n: int) -> None:
+    first = scene_id * layout.scene_size
+    layout.finish_scene(
+        scene_id, [layout.locate(i)[1] for i in range(first, min(n, first + layout.scene_size))]
+    )
+
+
+def _run(job: SynthJob, objects: list[SynthObject], indices: list[int], workers: int):
+    if workers <= 1:
+        worker = ImageRenderer(job, objects)
+        try:
+            yield from (worker.write(i) for i in indices)
+        finally:
+            worker.renderer.release()
+        return
+    ctx = mp.get_context("spawn")  # a fresh process per worker: no GL state crosses a fork
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(job, objects)) as pool:
+        yield from pool.imap_unordered(_work, indices, chunksize=4)
+
+
+def check_resumable(settings_path: Path, settings: dict, read) -> None:
+    """Refuse to add images to a folder rendered with other settings."""
+    if settings_path.is_file() and read(settings_path) != settings:
+        raise DatasetError(
+            f"{settings_path}: this folder was rendered with other settings; "
+            "use the same options to resume, or another output folder"
+        )

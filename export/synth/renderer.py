@@ -1,0 +1,251 @@
+"""Offscreen rasteriser: moderngl on a standalone EGL context (Mesa llvmpipe on a CPU).
+
+One pass draws a whole scene with a z-buffer into an RGBA8 target: RGB is the shaded
+colour, A the instance label (0 background, 1..254 object instances, 255 distractors),
+so one read-back gives the image and the visible masks. A second, colour-free pass draws
+one instance alone into a window of the image plane (which may reach outside the image)
+to get its full silhouette.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from bislim6d.runtime.errors import Bislim6dError
+from bislim6d.runtime.ply import Mesh
+
+from .geometry import gl_projection, shifted_intrinsics
+
+DISTRACTOR_LABEL = 255
+NEAR_MM, FAR_MM = 10.0, 20000.0
+
+_VERTEX = """
+#version 330
+uniform mat4 P;
+uniform mat3 R;
+uniform vec3 t;
+uniform vec3 S;
+in vec3 in_pos;
+in vec3 in_normal;
+in vec3 in_color;
+out vec3 v_cam;
+out vec3 v_normal;
+out vec3 v_color;
+void main() {
+    v_cam = R * (S * in_pos) + t;
+    v_normal = R * (in_normal / S);
+    v_color = in_color;
+    gl_Position = P * vec4(v_cam, 1.0);
+}
+"""
+
+_SHADED = """
+#version 330
+uniform vec3 tint;
+uniform float label;
+uniform vec3 light_dir;
+uniform vec3 light_color;
+uniform vec3 ambient;
+uniform float specular;
+uniform float shininess;
+in vec3 v_cam;
+in vec3 v_normal;
+in vec3 v_color;
+out vec4 f_color;
+void main() {
+    vec3 n = normalize(v_normal);
+    vec3 view = normalize(-v_cam);
+    if (dot(n, view) < 0.0) n = -n;  // two-sided: meshes need not be consistently wound
+    float diffuse = max(dot(n, light_dir), 0.0);
+    float spec = pow(max(dot(reflect(-light_dir, n), view), 0.0), shininess);
+    vec3 albedo = v_color * tint;
+    vec3 rgb = albedo * (ambient + diffuse * light_color) + specular * spec * light_color;
+    f_color = vec4(clamp(rgb, 0.0, 1.0), label / 255.0);
+}
+"""
+
+_SILHOUETTE_VERTEX = """
+#version 330
+uniform mat4 P;
+uniform mat3 R;
+uniform vec3 t;
+uniform vec3 S;
+in vec3 in_pos;
+void main() { gl_Position = P * vec4(R * (S * in_pos) + t, 1.0); }
+"""
+
+_SILHOUETTE = """
+#version 330
+out float f_mask;
+void main() { f_mask = 1.0; }
+"""
+
+
+class RendererError(Bislim6dError):
+    """No OpenGL context could be created (no EGL, no Mesa)."""
+
+
+@dataclass
+class DrawItem:
+    """One mesh instance in a scene.
+
+    Attributes:
+        key: name of a mesh added with ``Renderer.add_mesh``.
+        R: (3, 3) rotation model -> camera.
+        t: (3,) mm translation model -> camera.
+        label: 1..254 for object instances, ``DISTRACTOR_LABEL`` for distractors.
+        scale: (3,) per-axis scale applied in the model frame (primitives), else ones.
+        tint: (3,) RGB factors multiplying the vertex colours.
+    """
+
+    key: str
+    R: np.ndarray
+    t: np.ndarray
+    label: int
+    scale: np.ndarray = field(default_factory=lambda: np.ones(3))
+    tint: np.ndarray = field(default_factory=lambda: np.ones(3))
+
+
+@dataclass
+class Lighting:
+    """Ambient + one directional light, all in the camera frame.
+
+    Attributes:
+        direction: (3,) unit vector from the surface towards the light.
+        color: (3,) RGB intensity of the directional light.
+        ambient: (3,) RGB ambient intensity.
+        specular: Phong specular strength.
+        shininess: Phong exponent.
+    """
+
+    direction: np.ndarray
+    color: np.ndarray
+    ambient: np.ndarray
+    specular: float = 0.2
+    shininess: float = 20.0
+
+
+def _f4(array: np.ndarray) -> bytes:
+    return np.ascontiguousarray(array, dtype="f4").tobytes()
+
+
+class Renderer:
+    """Renders scenes of meshes at poses through intrinsics K.
+
+    Args:
+        width, height: px, the image size.
+        silhouette_scale: the full-silhouette window may be this many times the image size
+            (objects reaching outside the image are measured up to that extent).
+    """
+
+    def __init__(self, width: int, height: int, silhouette_scale: int = 3) -> None:
+        import moderngl
+
+        try:
+            self.ctx = moderngl.create_standalone_context(backend="egl")
+        except Exception as exc:  # moderngl raises plain Exception when EGL is unusable
+            raise RendererError(f"cannot create a headless OpenGL (EGL) context: {exc}") from None
+        self.width, self.height = width, height
+        self.shaded = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_SHADED)
+        self.silhouette = self.ctx.program(
+            vertex_shader=_SILHOUETTE_VERTEX, fragment_shader=_SILHOUETTE
+        )
+        self.fbo = self.ctx.framebuffer(
+            color_attachments=[self.ctx.renderbuffer((width, height), 4)],
+            depth_attachment=self.ctx.depth_renderbuffer((width, height)),
+        )
+        self.max_window = (silhouette_scale * width, silhouette_scale * height)
+        self.sil_fbo = self.ctx.framebuffer(
+            color_attachments=[self.ctx.renderbuffer(self.max_window, 1)]
+        )
+        self._vaos: dict[str, tuple] = {}
+
+    def add_mesh(self, key: str, mesh: Mesh) -> None:
+        """Upload a mesh (vertices mm, faces, colours uint8, normals) under a name."""
+        pos = self.ctx.buffer(_f4(mesh.vertices))
+        normals = self.ctx.buffer(_f4(mesh.normals))
+        colors = self.ctx.buffer(np.ascontiguousarray(mesh.colors, dtype="u1").tobytes())
+        index = self.ctx.buffer(np.ascontiguousarray(mesh.faces, dtype="i4").tobytes())
+        shaded = self.ctx.vertex_array(
+            self.shaded,
+            [(pos, "3f", "in_pos"), (normals, "3f", "in_normal"), (colors, "3f1", "in_color")],
+            index,
+            index_element_size=4,
+        )
+        silhouette = self.ctx.vertex_array(
+            self.silhouette, [(pos, "3f", "in_pos")], index, index_element_size=4
+        )
+        self._vaos[key] = (shaded, silhouette)
+
+    @staticmethod
+    def _set_pose(program, item: DrawItem) -> None:
+        program["R"].write(_f4(np.asarray(item.R).T))  # GLSL matrices are column-major
+        program["t"].write(_f4(item.t))
+        program["S"].write(_f4(item.scale))
+
+    def render(
+        self, K: np.ndarray, items: list[DrawItem], light: Lighting
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Draw a scene with depth testing.
+
+        Returns:
+            rgb: (H, W, 3) uint8 shaded colour (black where nothing was drawn).
+            labels: (H, W) uint8 label of the visible surface at each pixel (0 = none).
+        """
+        import moderngl
+
+        self.fbo.use()
+        self.ctx.viewport = (0, 0, self.width, self.height)
+        self.fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        program = self.shaded
+        program["P"].write(_f4(gl_projection(K, self.width, self.height, NEAR_MM, FAR_MM).T))
+        program["light_dir"].write(_f4(light.direction / np.linalg.norm(light.direction)))
+        program["light_color"].write(_f4(light.color))
+        program["ambient"].write(_f4(light.ambient))
+        program["specular"].value = float(light.specular)
+        program["shininess"].value = float(light.shininess)
+        for item in items:
+            self._set_pose(program, item)
+            program["tint"].write(_f4(item.tint))
+            program["label"].value = float(item.label)
+            self._vaos[item.key][0].render()
+        raw = self.fbo.read(components=4, alignment=1)
+        image = np.frombuffer(raw, np.uint8).reshape(self.height, self.width, 4)
+        return image[:, :, :3], image[:, :, 3]
+
+    def render_silhouette(
+        self, K: np.ndarray, item: DrawItem, window: tuple[int, int, int, int]
+    ) -> np.ndarray:
+        """Coverage of one instance drawn alone, in a window of the image plane.
+
+        Args:
+            K: (3, 3) intrinsics of the image.
+            item: the instance.
+            window: (x0, y0, w, h) px in image coordinates; may extend past the image,
+                at most ``silhouette_scale`` times the image size.
+
+        Returns:
+            (h, w) bool, True where the instance covers a pixel centre.
+        """
+        import moderngl
+
+        x0, y0, w, h = window
+        w, h = min(w, self.max_window[0]), min(h, self.max_window[1])
+        self.sil_fbo.use()
+        self.ctx.viewport = (0, 0, w, h)
+        self.sil_fbo.clear(0.0, viewport=(0, 0, w, h))
+        self.ctx.disable(moderngl.DEPTH_TEST)
+        program = self.silhouette
+        program["P"].write(
+            _f4(gl_projection(shifted_intrinsics(K, x0, y0), w, h, NEAR_MM, FAR_MM).T)
+        )
+        self._set_pose(program, item)
+        self._vaos[item.key][1].render()
+        raw = self.sil_fbo.read(viewport=(0, 0, w, h), components=1, alignment=1)
+        return np.frombuffer(raw, np.uint8).reshape(h, w) > 127
+
+    def release(self) -> None:
+        """Free the GL context."""
+        self.ctx.release()

@@ -1,0 +1,33 @@
+"""Fixtures for the synth tests: a renderer (skipped without EGL) and a PLY box mesh."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("moderngl", reason="moderngl (the [train] extra) is not installed")
+
+from bislim6d.export.synth.renderer import Renderer, RendererError  # noqa: E402
+from bislim6d.runtime.ply import write_ply  # noqa: E402
+from synth_helpers import HEIGHT, WIDTH, coloured_box  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def renderer() -> Renderer:
+    try:
+        r = Renderer(WIDTH, HEIGHT)
+    except RendererError as exc:
+        pytest.skip(f"no headless OpenGL context here: {exc}")
+    r.add_mesh("box", coloured_box((60.0, 40.0, 80.0)))
+    r.add_mesh("plate", coloured_box((200.0, 200.0, 5.0)))
+    yield r
+    r.release()
+
+
+@pytest.fixture
+def box_ply(tmp_path: Path) -> Path:
+    """A 60 x 40 x 80 mm box written as a PLY file."""
+    path = tmp_path / "box.ply"
+    write_ply(path, coloured_box((60.0, 40.0, 80.0)))
+    return path

@@ -1,0 +1,121 @@
+"""``bislim6d synth`` end to end on a generated box mesh: BOP round trip, seeds, resume."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from bislim6d.runtime.bop import BopDataset
+from bislim6d.runtime.cli import cli
+from bislim6d.runtime.keypoints import project
+from click.testing import CliRunner
+
+ARGS = ["--n", "4", "--size", "160x120", "--workers", "1", "--quiet", "--scene-size", "3"]
+
+
+def run_synth(*args: str) -> None:
+    result = CliRunner().invoke(cli, ["synth", *map(str, args)], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+
+
+def tree_bytes(root: Path) -> dict[str, bytes]:
+    skip = {"synth_settings.json"}  # holds the absolute output-independent settings only
+    return {
+        str(p.relative_to(root)): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.name not in skip
+    }
+
+
+@pytest.fixture
+def dataset(renderer, box_ply: Path, tmp_path: Path) -> Path:
+    out = tmp_path / "out"
+    run_synth(box_ply, out, *ARGS, "--objects-per-image", "2-3", "--distance", "300-500")
+    return out
+
+
+def test_output_round_trips_through_the_bop_reader(dataset: Path) -> None:
+    data = BopDataset(dataset)
+    assert len(data) == 4 and sorted({f.scene_id for f in data}) == [0, 1]
+    box = data.objects[1]
+    assert box.diameter == pytest.approx(np.sqrt(60**2 + 40**2 + 80**2), rel=1e-6)
+    assert np.allclose(box.box_size, [60, 40, 80], atol=1e-4)
+    instances = 0
+    for frame in data:
+        image = cv2.imread(str(frame.rgb_path))
+        assert image.shape == (120, 160, 3)
+        for gt in frame.gt:
+            instances += 1
+            full = (
+                cv2.imread(str(frame.mask_path(gt.inst, visible=False)), cv2.IMREAD_GRAYSCALE) > 0
+            )
+            visible = cv2.imread(str(frame.mask_path(gt.inst)), cv2.IMREAD_GRAYSCALE) > 0
+            assert visible.any() and not np.any(visible & ~full)
+            x, y, w, h = gt.bbox_visib
+            ys, xs = np.nonzero(visible)
+            assert (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1) == (x, y, x + w, y + h)
+            centre = project(box.keypoints[:1], gt.R, gt.t, frame.K)[0]
+            bx, by, bw, bh = gt.bbox_obj
+            assert bx - 1 <= centre[0] <= bx + bw + 1 and by - 1 <= centre[1] <= by + bh + 1
+            assert 0 < gt.visib_fract <= 1
+    assert instances >= 4
+
+
+def test_seeded_run_is_reproducible(dataset: Path, box_ply: Path, tmp_path: Path) -> None:
+    again = tmp_path / "again"
+    run_synth(box_ply, again, *ARGS, "--objects-per-image", "2-3", "--distance", "300-500")
+    assert tree_bytes(again) == tree_bytes(dataset)
+    other = tmp_path / "other"
+    run_synth(
+        box_ply, other, *ARGS, "--objects-per-image", "2-3", "--distance", "300-500", "--seed", "1"
+    )
+    assert tree_bytes(other) != tree_bytes(dataset)
+
+
+def test_resume_redoes_only_missing_work(dataset: Path, box_ply: Path) -> None:
+    before = tree_bytes(dataset)
+    scene_one = dataset / "train_pbr" / "000001"
+    for name in ("scene_gt.json", "scene_camera.json", "scene_gt_info.json"):
+        (scene_one / name).unlink()
+    (scene_one / "rgb" / "000000.jpg").unlink()
+    run_synth(box_ply, dataset, *ARGS, "--objects-per-image", "2-3", "--distance", "300-500")
+    assert tree_bytes(dataset) == before
+
+
+def test_refuses_other_settings_in_the_same_folder(dataset: Path, box_ply: Path) -> None:
+    result = CliRunner().invoke(cli, ["synth", str(box_ply), str(dataset), *ARGS, "--seed", "7"])
+    assert result.exit_code != 0 and "other settings" in str(result.exception)
+
+
+def test_two_workers_give_the_same_images(dataset: Path, box_ply: Path, tmp_path: Path) -> None:
+    pooled = tmp_path / "pooled"
+    args = [a if a != "1" else "2" for a in ARGS]  # --workers 2
+    run_synth(box_ply, pooled, *args, "--objects-per-image", "2-3", "--distance", "300-500")
+    assert tree_bytes(pooled) == tree_bytes(dataset)
+
+
+def test_single_mesh_in_metres(renderer, tmp_path: Path) -> None:
+    from bislim6d.runtime.ply import read_ply, write_ply
+    from synth_helpers import coloured_box
+
+    mesh = coloured_box((60.0, 40.0, 80.0))
+    mesh.vertices = mesh.vertices / 1000.0
+    write_ply(tmp_path / "box_m.ply", mesh)
+    out = tmp_path / "m"
+    run_synth(tmp_path / "box_m.ply", out, *ARGS, "--unit", "m", "--n", "1")
+    info = json.loads((out / "models" / "models_info.json").read_text())["1"]
+    assert info["size_z"] == pytest.approx(80.0, rel=1e-5)
+    assert np.ptp(read_ply(out / "models" / "obj_000001.ply").vertices[:, 2]) == pytest.approx(
+        80.0, rel=1e-5
+    )
+
+
+def test_bad_input_is_one_clear_error(tmp_path: Path) -> None:
+    (tmp_path / "models").mkdir()
+    result = CliRunner().invoke(
+        cli, ["synth", str(tmp_path / "models"), str(tmp_path / "o"), "--n", "1"]
+    )
+    assert result.exit_code != 0 and "no obj_XXXXXX.ply" in str(result.exception)
