@@ -49,7 +49,7 @@ def weighted_nms(candidates: Candidates, iou: float, max_detections: int = 100) 
     same_cluster &= class_ids[:, None] == class_ids[None, :]
     leaders, membership = _clusters(same_cluster, max_detections)
     weights = membership * scores[None, :]  # (K, M)
-    flat = keypoints.reshape(len(scores), -1)
+    flat = keypoints.reshape(len(scores), int(np.prod(keypoints.shape[1:])))
     fused = (weights @ flat) / weights.sum(axis=1, keepdims=True)
     lone = membership.sum(axis=1) == 1
     fused[lone] = flat[leaders[lone]]  # a cluster of one passes bit-exactly unchanged
