@@ -15,18 +15,13 @@ from ..errors import ImageReadError
 from ..estimator import PoseEstimator
 from ..image import read_image
 from ..results import write_text_atomic
-from .options import MODEL_ARGUMENT, model_options, timing_summary
+from .options import MODEL_ARGUMENT, model_options, split_options, timing_summary
 
 
 @click.command("eval")
 @MODEL_ARGUMENT
 @click.argument("bop_dir", type=click.Path(path_type=Path))
-@click.option("--split", help="Split folder (test, val, ...) [default: the only one].")
-@click.option(
-    "--split-file",
-    type=click.Path(path_type=Path),
-    help="File of SCENE/IMAGE_ID lines selecting the frames.",
-)
+@split_options
 @click.option(
     "--targets",
     type=click.Path(path_type=Path),

@@ -12,13 +12,13 @@ from ..image import read_image
 from ..keypoints import project
 from ..labels import Label, write_labels
 from ..results import prepare_output_dir, write_text_atomic
+from .options import split_options
 
 
 @click.command()
 @click.argument("bop_dir", type=click.Path(path_type=Path))
 @click.argument("out", type=click.Path(path_type=Path))
-@click.option("--split", help="Split folder [default: the only one].")
-@click.option("--split-file", type=click.Path(path_type=Path), help="SCENE/IMAGE_ID lines.")
+@split_options
 @click.option("--exist-ok", is_flag=True, help="Allow writing into a non-empty OUT folder.")
 def labels(bop_dir, out, split, split_file, exist_ok) -> None:
     """Write OUT/SCENE/IMAGE.txt, one line per instance (class x0 y0 ... x8 y8 x_range y_range).

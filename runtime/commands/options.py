@@ -43,4 +43,16 @@ def timing_summary(timings: list[dict[str, float]]) -> str:
     return f"mean ms per image: {parts} (total {total:.2f}, {1e3 / total:.1f} FPS)"
 
 
+def split_options(command: Callable) -> Callable:
+    """--split and --split-file, selecting the frames of a BOP dataset."""
+    command = click.option(
+        "--split-file",
+        type=click.Path(path_type=Path),
+        help="File of SCENE/IMAGE_ID lines selecting the frames.",
+    )(command)
+    return click.option("--split", help="Split folder (test, val, ...) [default: the only one].")(
+        command
+    )  # fmt: skip
+
+
 MODEL_ARGUMENT = click.argument("model", type=click.Path(path_type=Path))

@@ -13,12 +13,12 @@ from ..draw import colour, draw_axes, draw_box, draw_label, overlay_mask
 from ..image import read_image
 from ..keypoints import project
 from ..results import prepare_output_dir, write_image_atomic
+from .options import split_options
 
 
 @click.command()
 @click.argument("bop_dir", type=click.Path(path_type=Path))
-@click.option("--split", help="Split folder [default: the only one].")
-@click.option("--split-file", type=click.Path(path_type=Path), help="SCENE/IMAGE_ID lines.")
+@split_options
 @click.option("--out", type=click.Path(path_type=Path), help="[default: runs/show/exp, exp2, ...]")
 @click.option("--exist-ok", is_flag=True, help="Allow writing into a non-empty --out folder.")
 @click.option("--masks/--no-masks", default=True, show_default=True,
