@@ -29,13 +29,17 @@ class InstanceMasks:
 
 
 def bbox_xywh(mask: np.ndarray, x0: int = 0, y0: int = 0) -> list[int]:
-    """BOP box [x, y, w, h] px of a mask's True pixels, offset by (x0, y0); [-1]*4 if empty."""
+    """BOP box [x, y, w, h] px of a mask's True pixels, offset by (x0, y0); [-1]*4 if empty.
+
+    As in the BOP toolkit (and so in the real datasets' annotations), w = x_max - x_min
+    and h = y_max - y_min of the covered pixels: a one-pixel mask has w = h = 0.
+    """
     rows, cols = np.any(mask, axis=1), np.any(mask, axis=0)
     if not rows.any():
         return [-1, -1, -1, -1]
     y_lo, y_hi = np.flatnonzero(rows)[[0, -1]]
     x_lo, x_hi = np.flatnonzero(cols)[[0, -1]]
-    return [int(x0 + x_lo), int(y0 + y_lo), int(x_hi - x_lo + 1), int(y_hi - y_lo + 1)]
+    return [int(x0 + x_lo), int(y0 + y_lo), int(x_hi - x_lo), int(y_hi - y_lo)]
 
 
 def projected_window(points_cam: np.ndarray, K: np.ndarray) -> tuple[int, int, int, int]:

@@ -77,7 +77,7 @@ def sphere_mesh(rings: int = 12, segments: int = 24) -> Mesh:
     faces.append(
         np.stack([np.full(segments, south), ring_index(last, s), ring_index(last, s + 1)], 1)
     )
-    faces = np.concatenate(faces)
+    faces = np.concatenate(faces)[:, ::-1]  # counter-clockwise seen from outside
     normals = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
     return Mesh(vertices, faces, np.full((len(vertices), 3), 255, np.uint8), normals)
 

@@ -56,7 +56,12 @@ def test_output_round_trips_through_the_bop_reader(dataset: Path) -> None:
             assert visible.any() and not np.any(visible & ~full)
             x, y, w, h = gt.bbox_visib
             ys, xs = np.nonzero(visible)
-            assert (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1) == (x, y, x + w, y + h)
+            assert (xs.min(), ys.min(), xs.max(), ys.max()) == (
+                x,
+                y,
+                x + w,
+                y + h,
+            )  # BOP: w = max - min
             centre = project(box.keypoints[:1], gt.R, gt.t, frame.K)[0]
             bx, by, bw, bh = gt.bbox_obj
             assert bx - 1 <= centre[0] <= bx + bw + 1 and by - 1 <= centre[1] <= by + bh + 1

@@ -1,0 +1,126 @@
+"""Render speed of ``bislim6d synth`` with the LM-O meshes at 640x480 (the real pipeline).
+
+Renders N images with the full pipeline (scene sampling, rasterising, masks, compositing,
+JPEG/PNG encoding, writing) into a temporary folder, once per worker count, and writes
+``benchmarks/results/render_speed.{md,json}``. It also times the stages of one process.
+The machine's load average is recorded because other jobs share its 2 cores.
+
+Usage: python benchmarks/render_speed.py [--n 400] [--workers 1 2] [--lmo DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from bislim6d.export.synth.annotate import instance_masks
+from bislim6d.export.synth.backgrounds import find_backgrounds
+from bislim6d.export.synth.compositing import camera_effects, composite
+from bislim6d.export.synth.lighting import sample_lighting
+from bislim6d.export.synth.objects import load_objects
+from bislim6d.export.synth.pipeline import ImageRenderer, SynthJob, render_dataset
+from bislim6d.export.synth.scene import SceneConfig, sample_scene
+from bislim6d.export.synth.writer import Layout
+from bislim6d.runtime.bop import read_camera_json
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("BISLIM6D_SHARED", REPO / ".." / "shared")).resolve()
+
+
+def make_job(lmo: Path, out: Path) -> SynthJob:
+    K = read_camera_json(lmo / "camera.json")
+    backgrounds = tuple(str(p) for p in find_backgrounds(SHARED / "data" / "backgrounds"))
+    return SynthJob(
+        K.tolist(), (640, 480), 0, SceneConfig(), backgrounds, Layout(out, "train_pbr", 1000, "jpg")
+    )
+
+
+def time_pipeline(job_dir: Path, lmo: Path, objects, n: int, workers: int) -> float:
+    job = make_job(lmo, job_dir)
+    start = time.perf_counter()
+    render_dataset(job, objects, n, workers, progress=False)
+    return time.perf_counter() - start
+
+
+def time_stages(lmo: Path, objects, n: int, out: Path) -> dict[str, float]:
+    """Mean ms per image of each stage, in one process."""
+    worker = ImageRenderer(make_job(lmo, out), objects)
+    totals = dict.fromkeys(["scene", "render", "masks", "composite", "write"], 0.0)
+    for index in range(n):
+        rng = np.random.default_rng([0, index])
+        t0 = time.perf_counter()
+        placed = sample_scene(rng, worker.job.scene, objects, worker.K, worker.job.size)
+        light, background = sample_lighting(rng), worker.backgrounds.sample(rng)
+        t1 = time.perf_counter()
+        render, labels = worker.renderer.render(worker.K, [p.item for p in placed], light)
+        t2 = time.perf_counter()
+        masks = instance_masks(worker.renderer, worker.K, placed, labels, worker.box_corners)
+        t3 = time.perf_counter()
+        rgb = camera_effects(rng, composite(render, labels, background))
+        t4 = time.perf_counter()
+        worker.job.layout.write_image(
+            index, rgb, [m.full for m in masks], [m.visible for m in masks], {"gt": []}
+        )
+        t5 = time.perf_counter()
+        for key, dt in zip(totals, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+            totals[key] += dt
+    worker.renderer.release()
+    return {k: 1000 * v / n for k, v in totals.items()}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=400)
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--lmo", type=Path, default=SHARED / "data" / "lmo")
+    args = parser.parse_args()
+    objects = load_objects(args.lmo / "models")
+    load_before = os.getloadavg()
+    runs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        stages = time_stages(args.lmo, objects, min(args.n, 100), Path(tmp) / "stages")
+        for workers in args.workers:
+            seconds = time_pipeline(Path(tmp) / f"w{workers}", args.lmo, objects, args.n, workers)
+            runs[str(workers)] = {"seconds": seconds, "images_per_s": args.n / seconds}
+    result = {
+        "command": f"python benchmarks/render_speed.py --n {args.n} --workers "
+        + " ".join(map(str, args.workers)),
+        "images": args.n,
+        "size": "640x480",
+        "meshes": "LM-O (8 objects, 3-8 per image)",
+        "cpu_count": os.cpu_count(),
+        "loadavg_before": load_before,
+        "loadavg_after": os.getloadavg(),
+        "runs": runs,
+        "stage_ms_one_process": stages,
+    }
+    out_dir = REPO / "benchmarks" / "results"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "render_speed.json").write_text(json.dumps(result, indent=1))
+    lines = [
+        "# bislim6d synth render speed (LM-O meshes, 640x480, full pipeline)",
+        "",
+        f"Command: `{result['command']}`  ",
+        f"CPUs: {result['cpu_count']}; load average before/after: "
+        f"{load_before[0]:.2f} / {result['loadavg_after'][0]:.2f} (other jobs share the machine)",
+        "",
+        "| workers | images | seconds | images/s |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {w} | {args.n} | {r['seconds']:.1f} | {r['images_per_s']:.1f} |"
+        for w, r in runs.items()
+    ]
+    lines += ["", "Stages, one process, ms per image:", ""]
+    lines += [f"- {k}: {v:.1f}" for k, v in stages.items()]
+    (out_dir / "render_speed.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
