@@ -11,9 +11,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import onnx
+from onnx import TensorProto, helper, numpy_helper
+
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.keypoints import box_keypoints
-from onnx import TensorProto, helper, numpy_helper
 
 BACKGROUND_CONF_LOGIT = -12.0
 OBJECT_CONF_LOGIT = 6.0

@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import pytest
+
 from bislim6d.runtime.camera import ImageCameras, camera_from_dict, load_camera
 from bislim6d.runtime.errors import CameraError
 

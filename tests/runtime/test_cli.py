@@ -9,10 +9,11 @@ import sys
 import cv2
 import numpy as np
 import pytest
+from click.testing import CliRunner
+
 from bislim6d.runtime.cli import cli
 from bislim6d.runtime.keypoints import project
 from bislim6d.runtime.letterbox import Letterbox
-from click.testing import CliRunner
 
 from .bop_fixture import write_bop_dataset
 from .helpers import constant_model, encode_objects, make_spec

@@ -1,4 +1,5 @@
 import numpy as np
+
 from bislim6d.runtime.decode import decode, grid_tables
 
 from .helpers import encode_objects, make_spec, predictor_row

@@ -12,6 +12,8 @@ import json
 import cv2
 import numpy as np
 import pytest
+from click.testing import CliRunner
+
 from bislim6d.runtime.bop import BopDataset, read_models_info
 from bislim6d.runtime.cli import cli
 from bislim6d.runtime.contract import ModelSpec
@@ -20,7 +22,6 @@ from bislim6d.runtime.evaluation import evaluate
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import project
 from bislim6d.runtime.letterbox import Letterbox
-from click.testing import CliRunner
 
 from .bop_fixture import write_bop_dataset
 from .helpers import constant_model, encode_objects, make_spec, rotation, rotation_error_deg

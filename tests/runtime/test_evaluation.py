@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.detection import Detection
 from bislim6d.runtime.evaluation import evaluate, read_targets

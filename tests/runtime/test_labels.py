@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from bislim6d.runtime.errors import DatasetError
 from bislim6d.runtime.labels import Label, format_labels, read_labels, write_labels
 

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from bislim6d.runtime.letterbox import Letterbox
 
 

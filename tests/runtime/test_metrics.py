@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from bislim6d.runtime import metrics
 
 K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])

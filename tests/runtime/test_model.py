@@ -3,10 +3,11 @@ import json
 import numpy as np
 import onnx
 import pytest
+from onnx import TensorProto, helper
+
 from bislim6d.runtime.errors import ModelFormatError
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.model import load_model, onnx_versions
-from onnx import TensorProto, helper
 
 from .helpers import constant_model, make_spec
 

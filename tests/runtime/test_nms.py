@@ -1,4 +1,5 @@
 import numpy as np
+
 from bislim6d.runtime.decode import Candidates
 from bislim6d.runtime.nms import weighted_nms
 

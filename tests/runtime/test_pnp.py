@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+
 from bislim6d.runtime.keypoints import box_keypoints, project
 from bislim6d.runtime.pnp import PNP_METHODS, PnPSolver
 

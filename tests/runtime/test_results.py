@@ -2,6 +2,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from bislim6d.runtime.detection import Detection
 from bislim6d.runtime.results import (
     OutputExistsError,

@@ -1,0 +1,182 @@
+"""Torch-side commands: ``bislim6d train`` and ``bislim6d export``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+import numpy as np
+
+from bislim6d.runtime.contract import ModelSpec
+from bislim6d.runtime.errors import Bislim6dError
+
+
+def _run_dir(out: str | None, config_out: str, name: str, resume: bool) -> Path:
+    """runs/train/NAME; a new run never reuses a non-empty folder, --resume requires one."""
+    run_dir = Path(out) if out else Path(config_out) / name
+    has_checkpoint = (run_dir / "last.pt").is_file()
+    if resume and not has_checkpoint:
+        raise click.ClickException(f"{run_dir}: nothing to resume (no last.pt)")
+    if not resume and run_dir.exists() and any(run_dir.iterdir()):
+        raise click.ClickException(
+            f"{run_dir} already holds a run: pass --resume to continue it or --out for a new one"
+        )
+    return run_dir
+
+
+@click.command()
+@click.argument("config", type=click.Path(exists=True, dir_okay=False))
+@click.option(
+    "--set",
+    "overrides",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Override a config value, e.g. --set schedule.epochs=10 (repeatable).",
+)
+@click.option(
+    "--out", type=click.Path(file_okay=False), help="Run folder (default runs/train/NAME)."
+)
+@click.option("--resume", is_flag=True, help="Continue the run in the run folder from last.pt.")
+@click.option("--no-val", is_flag=True, help="Skip validation (best.pt = last epoch).")
+@click.option(
+    "--max-steps", type=int, help="Stop after this many optimiser steps (for smoke tests)."
+)
+def train(
+    config: str,
+    overrides: tuple[str, ...],
+    out: str | None,
+    resume: bool,
+    no_val: bool,
+    max_steps: int | None,
+) -> None:
+    """Train a model from a YAML/TOML CONFIG (see configs/)."""
+    from .config import load_config
+    from .train import Trainer
+    from .validate import make_validator
+
+    try:
+        cfg = load_config(config, overrides)
+    except (ValueError, OSError) as exc:
+        raise click.ClickException(str(exc)) from None
+    run_dir = _run_dir(out, cfg.out, cfg.name, resume)
+    validator = None if no_val or cfg.data.val is None else make_validator(run_dir)
+    try:
+        trainer = Trainer(cfg, run_dir, validator, resume=resume)
+    except (ValueError, Bislim6dError) as exc:
+        raise click.ClickException(str(exc)) from None
+    click.echo(
+        f"training {cfg.network}-{cfg.size} at {cfg.input_size} on {len(trainer.dataset)} "
+        f"frames, {trainer.steps_per_epoch} steps/epoch, into {run_dir}"
+    )
+    trainer.run(max_steps)
+    from .plots import plot_history
+
+    plot_history(trainer.history, run_dir / "curves.png")
+    click.echo(f"done: {run_dir / 'last.pt'}, best {run_dir / 'best.pt'}")
+
+
+def _parity_inputs(spec: ModelSpec, calib: str | None, count: int = 4) -> np.ndarray:
+    """Real calibration images preprocessed like the runtime, else seeded random inputs."""
+    H, W = spec.input_size
+    if calib is None:
+        return np.random.default_rng(0).random((count, 3, H, W), dtype=np.float32)
+    from bislim6d.runtime.image import read_image
+    from bislim6d.runtime.letterbox import Letterbox
+
+    from .quantize import calibration_images
+
+    tensors = []
+    for path in calibration_images(Path(calib), count):
+        image = read_image(path)
+        canvas = Letterbox.fit(image.shape[:2], spec.input_size).apply(image, spec.pad_value)
+        tensors.append(canvas[:, :, ::-1].transpose(2, 0, 1).astype(np.float32) / 255.0)
+    return np.stack(tensors)
+
+
+@click.command()
+@click.argument("checkpoint", type=click.Path(exists=True, dir_okay=False))
+@click.option(
+    "--out",
+    "out_path",
+    type=click.Path(dir_okay=False),
+    help="Output .onnx (default: next to the checkpoint, named after the run).",
+)
+@click.option("--int8", is_flag=True, help="Also write an INT8 (static QDQ) model, *_int8.onnx.")
+@click.option(
+    "--calib",
+    type=click.Path(exists=True, file_okay=False),
+    help="Folder of real images for INT8 calibration and the parity check.",
+)
+@click.option("--calib-count", default=64, show_default=True, help="Calibration images to use.")
+@click.option("--raw-weights", is_flag=True, help="Export the raw weights instead of the EMA.")
+@click.option("--force", is_flag=True, help="Overwrite existing output files.")
+def export(
+    checkpoint: str,
+    out_path: str | None,
+    int8: bool,
+    calib: str | None,
+    calib_count: int,
+    raw_weights: bool,
+    force: bool,
+) -> None:
+    """Export a training CHECKPOINT to a bislim6d ONNX model, with a parity check."""
+    from .checkpoint import checkpoint_config, load_checkpoint, model_from_checkpoint
+    from .onnx_export import (
+        compare_outputs,
+        default_camera,
+        export_onnx,
+        model_spec,
+        run_onnx,
+        run_torch,
+        training_objects,
+    )
+
+    if int8 and calib is None:
+        raise click.ClickException("--int8 needs --calib FOLDER of real images")
+    try:
+        state = load_checkpoint(checkpoint)
+        config = checkpoint_config(state)
+        model = model_from_checkpoint(state, use_ema=not raw_weights)
+        objects = training_objects(config)
+    except (ValueError, FileNotFoundError, Bislim6dError) as exc:
+        raise click.ClickException(str(exc)) from None
+    fp32 = Path(out_path) if out_path else Path(checkpoint).with_name(f"{config.name}.onnx")
+    int8_path = fp32.with_name(fp32.stem + "_int8.onnx")
+    for path in [fp32] + ([int8_path] if int8 else []):
+        if path.exists() and not force:
+            raise click.ClickException(f"{path} exists: pass --force to overwrite it")
+    training = {
+        "network": config.network,
+        "size": config.size,
+        "loss": config.loss.kind,
+        "epochs_trained": state["epoch"] + 1,
+        "data": [s.root for s in config.data.train],
+        "checkpoint": Path(checkpoint).name,
+        "weights": "raw" if raw_weights else "ema",
+    }
+    spec = model_spec(config, objects, model.strides, default_camera(config), training)
+    export_onnx(model, spec, fp32)
+    images = _parity_inputs(spec, calib)
+    ref = run_torch(model, images)
+    report = compare_outputs(ref, run_onnx(fp32, images), spec)
+    click.echo(f"wrote {fp32}  parity torch vs onnxruntime: {_fmt(report)}")
+    if report["max_keypoint_diff_px"] > 0.05:
+        raise click.ClickException(f"{fp32}: keypoints differ by more than 0.05 px from torch")
+    if int8:
+        from .quantize import quantize_int8
+
+        record = quantize_int8(fp32, int8_path, Path(calib), calib_count)
+        int8_report = compare_outputs(run_onnx(fp32, images), run_onnx(int8_path, images), spec)
+        kept = len(record["fp32_convs"])
+        click.echo(
+            f"wrote {int8_path}  ({record['quantized_convs']} convs INT8, {kept} kept fp32)  "
+            f"INT8 vs fp32: {_fmt(int8_report)}"
+        )
+
+
+def _fmt(report: dict) -> str:
+    return (
+        f"keypoints max {report['max_keypoint_diff_px']:.4f} px, mean "
+        f"{report['mean_keypoint_diff_px']:.4f} px over {report['predictors_compared']} "
+        f"predictors; confidence max {report['max_confidence_diff']:.4f}"
+    )

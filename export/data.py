@@ -1,0 +1,171 @@
+"""Training data: BOP datasets (real or rendered) -> augmented network inputs + keypoints.
+
+Each sample is one image with all its annotated objects of known classes; objects
+less visible than ``min_visib`` are left out of the targets. Several datasets mix by
+weight through ``mixing_weights`` (a weighted sampler draws frames).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from bislim6d.runtime.bop import BopDataset, Frame, ObjectModel
+from bislim6d.runtime.errors import ImageReadError
+from bislim6d.runtime.keypoints import project
+
+from .augment import (
+    AugmentConfig,
+    apply_warp,
+    augment_hsv,
+    blur_and_noise,
+    paste_occluders,
+    sample_warp,
+)
+
+PAD_VALUE = 114
+PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+@dataclass
+class DataSource:
+    """One BOP dataset to train from.
+
+    Attributes:
+        root: dataset folder; split: its split folder (auto when None);
+        split_file: optional SCENE/IMAGE_ID list; weight: share of the samples drawn.
+    """
+
+    root: str
+    split: str | None = None
+    split_file: str | None = None
+    weight: float = 1.0
+
+
+def read_bgr(path: Path) -> np.ndarray:
+    """Read an image as BGR uint8 (grey and 16-bit converted); ImageReadError if unreadable."""
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise ImageReadError(f"{path}: cannot be decoded as an image")
+    if image.dtype == np.uint16:
+        image = (image >> 8).astype(np.uint8)
+    if image.ndim == 2:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    elif image.shape[2] == 4:
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    return image
+
+
+def load_photos(folder: str | None, max_side: int = 640) -> list[np.ndarray]:
+    """Photos to cut occluders from, downscaled so the longer side is at most max_side."""
+    if not folder:
+        return []
+    photos = []
+    for path in sorted(Path(folder).iterdir()):
+        if path.suffix.lower() in PHOTO_SUFFIXES:
+            image = read_bgr(path)
+            scale = min(1.0, max_side / max(image.shape[:2]))
+            photos.append(cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA))
+    return photos
+
+
+class PoseDataset(Dataset):
+    """Frames of several BOP datasets, with their targets for the known classes.
+
+    Args:
+        sources: the datasets.
+        obj_ids: BOP object ids of the classes, in class order.
+        input_size: (H, W) network input.
+        augment: augmentation settings, or None for the plain letterbox (validation).
+        occluder_photos: photos to cut occluders from.
+        min_visib: objects with a smaller visible fraction are not targets.
+        seed: base of the per-sample random streams (sample i of epoch e is reproducible).
+    """
+
+    def __init__(
+        self,
+        sources: list[DataSource],
+        obj_ids: list[int],
+        input_size: tuple[int, int],
+        augment: AugmentConfig | None = None,
+        occluder_photos: list[np.ndarray] | None = None,
+        min_visib: float = 0.1,
+        seed: int = 0,
+    ) -> None:
+        self.sources = sources
+        self.datasets = [BopDataset(s.root, s.split, s.split_file) for s in sources]
+        self.frames: list[Frame] = [f for d in self.datasets for f in d.frames]
+        self.source_of = np.concatenate([np.full(len(d), i) for i, d in enumerate(self.datasets)])
+        self.class_of = {obj_id: c for c, obj_id in enumerate(obj_ids)}
+        self.objects: dict[int, ObjectModel] = {}
+        for d in self.datasets:
+            self.objects.update({k: v for k, v in d.objects.items() if k in self.class_of})
+        missing = [o for o in obj_ids if o not in self.objects]
+        if missing:
+            raise ValueError(f"classes {missing} are in no dataset's models_info.json")
+        self.keypoints_3d = {o: self.objects[o].keypoints for o in obj_ids}
+        self.input_size = tuple(input_size)
+        self.augment = augment
+        self.photos = occluder_photos or []
+        self.min_visib = min_visib
+        self.seed = seed
+        self.epoch = 0
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def mixing_weights(self) -> torch.Tensor:
+        """(len,) per-frame sampling weights so that each source gets its weight's share."""
+        counts = np.bincount(self.source_of, minlength=len(self.sources))
+        shares = np.array([s.weight for s in self.sources]) / counts
+        return torch.as_tensor(shares[self.source_of], dtype=torch.double)
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+        """-> image (3, H, W) float32 RGB in [0, 1], keypoints (M, 9, 2) px, classes (M,)."""
+        frame = self.frames[index]
+        rng = None
+        if self.augment is not None:
+            rng = np.random.default_rng([self.seed, self.epoch, index])
+        image = read_bgr(frame.rgb_path)
+        warp = sample_warp(rng, frame.K, image.shape[:2], self.input_size, self.augment)
+        image = apply_warp(image, warp, self.input_size, PAD_VALUE)
+        keypoints, classes = self._targets(frame, warp.rotation, warp.K)
+        if rng is not None:
+            image = self._photometric(image, keypoints, rng)
+        tensor = torch.from_numpy(np.ascontiguousarray(image[:, :, ::-1].transpose(2, 0, 1)))
+        return tensor.float().div_(255.0), keypoints, classes
+
+    def _targets(
+        self, frame: Frame, Rz: np.ndarray, K: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        kps, classes = [], []
+        for gt in frame.gt:
+            if gt.obj_id not in self.class_of:
+                continue
+            if gt.visib_fract is not None and gt.visib_fract < self.min_visib:
+                continue
+            R, t = Rz @ gt.R, Rz @ gt.t
+            kps.append(project(self.keypoints_3d[gt.obj_id], R, t, K))
+            classes.append(self.class_of[gt.obj_id])
+        return np.array(kps, np.float32).reshape(-1, 9, 2), np.array(classes, np.int64)
+
+    def _photometric(
+        self, image: np.ndarray, keypoints: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
+        cfg = self.augment
+        if keypoints.size:
+            boxes = np.concatenate([keypoints.min(axis=1), keypoints.max(axis=1)], axis=1)
+            paste_occluders(image, boxes, self.photos, rng, cfg)
+        augment_hsv(image, rng, cfg.hsv)
+        return blur_and_noise(image, rng, cfg)
+
+
+def collate(batch: list) -> tuple[torch.Tensor, list[np.ndarray], list[np.ndarray]]:
+    """Stack images; keep per-image keypoints and classes as lists."""
+    images, keypoints, classes = zip(*batch, strict=True)
+    return torch.stack(images), list(keypoints), list(classes)

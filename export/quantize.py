@@ -1,0 +1,104 @@
+"""Static INT8 quantization (QDQ, signed activations and weights) with onnxruntime.
+
+Calibrated on real images preprocessed exactly as the runtime does. Left in fp32
+(REFERENCE.md section 7): depthwise convolutions, which INT8 makes slower on these CPUs,
+and the heads' 1x1 convs and everything after them (the keypoint tail, where 8-bit
+steps would cost sub-pixel accuracy). The quantized node names go into the metadata.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import onnx
+from onnxruntime.quantization import (
+    CalibrationDataReader,
+    CalibrationMethod,
+    QuantFormat,
+    QuantType,
+    quantize_static,
+)
+from onnxruntime.quantization.shape_inference import quant_pre_process
+
+from bislim6d.runtime.bop import IMAGE_SUFFIXES
+from bislim6d.runtime.contract import INPUT_NAME, ModelSpec
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.image import read_image
+
+from .onnx_export import write_onnx
+
+
+class _ImageReader(CalibrationDataReader):
+    def __init__(self, tensors: Iterator[np.ndarray]) -> None:
+        self.tensors = tensors
+
+    def get_next(self) -> dict[str, np.ndarray] | None:
+        tensor = next(self.tensors, None)
+        return None if tensor is None else {INPUT_NAME: tensor}
+
+
+def calibration_images(folder: Path, limit: int) -> list[Path]:
+    """Up to ``limit`` image files of a folder (recursively), evenly spread, sorted."""
+    files = sorted(p for p in Path(folder).rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise ValueError(f"{folder}: no calibration images found")
+    step = max(1, len(files) // limit)
+    return files[::step][:limit]
+
+
+def excluded_nodes(model: onnx.ModelProto) -> list[str]:
+    """Depthwise convs and the head convs (those feeding the output reshapes)."""
+    consumers: dict[str, list[onnx.NodeProto]] = {}
+    for node in model.graph.node:
+        for name in node.input:
+            consumers.setdefault(name, []).append(node)
+    excluded = []
+    for node in model.graph.node:
+        if node.op_type != "Conv":
+            continue
+        group = next((a.i for a in node.attribute if a.name == "group"), 1)
+        feeds_reshape = any(c.op_type == "Reshape" for c in consumers.get(node.output[0], []))
+        if group > 1 or feeds_reshape:
+            excluded.append(node.name)
+    return excluded
+
+
+def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: int = 64) -> dict:
+    """Write an INT8 QDQ version of a bislim6d fp32 model; returns what was quantized."""
+    estimator = PoseEstimator(fp32_path, camera=np.eye(3))
+    spec: ModelSpec = estimator.spec
+    tensors = (
+        estimator.preprocess(read_image(p))[0] for p in calibration_images(calib_folder, limit)
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        prepared = Path(tmp) / "prepared.onnx"
+        quant_pre_process(str(fp32_path), str(prepared), skip_symbolic_shape=True)
+        model = onnx.load(str(prepared))
+        excluded = excluded_nodes(model)
+        quantized = Path(tmp) / "int8.onnx"
+        quantize_static(
+            str(prepared),
+            str(quantized),
+            _ImageReader(tensors),
+            quant_format=QuantFormat.QDQ,
+            activation_type=QuantType.QInt8,
+            weight_type=QuantType.QInt8,
+            per_channel=True,
+            op_types_to_quantize=["Conv"],
+            nodes_to_exclude=excluded,
+            calibrate_method=CalibrationMethod.MinMax,
+        )
+        proto = onnx.load(str(quantized))
+    conv_names = [n.name for n in model.graph.node if n.op_type == "Conv"]
+    record = {
+        "format": "QDQ S8S8 per-channel, MinMax calibration",
+        "calibration_images": min(limit, len(calibration_images(calib_folder, limit))),
+        "quantized_convs": len(conv_names) - len(excluded),
+        "fp32_convs": excluded,
+    }
+    spec.training = {**spec.training, "quantization": record}
+    write_onnx(proto, spec, int8_path)
+    return record

@@ -1,0 +1,262 @@
+"""Training loop: warm-up + cosine schedule, EMA, clipping, per-epoch checkpoints, resume.
+
+Reproducibility: the frames of epoch e are drawn by a sampler seeded with (seed, e) and
+sample i of epoch e is augmented from the stream (seed, e, i), so a run resumed from the
+checkpoint of epoch e continues exactly as the uninterrupted run would.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import math
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+from torch.utils.data import DataLoader, WeightedRandomSampler
+from tqdm import tqdm
+
+from .checkpoint import load_checkpoint, save_checkpoint
+from .config import TrainConfig
+from .data import PoseDataset, collate, load_photos
+from .decode import predictor_grid
+from .loss import PoseLoss
+from .nn.model import PoseNet
+from .targets import assign_targets
+
+#: Validation hook: (EMA model, config, epoch) -> metrics (higher "score" is better).
+Validator = Callable[[PoseNet, TrainConfig, int], dict[str, float]]
+
+
+class ModelEMA:
+    """Exponential moving average of the weights, with YOLOv5's ramp-up of the decay."""
+
+    def __init__(self, model: PoseNet, decay: float, ramp: float = 500.0) -> None:
+        self.model = copy.deepcopy(model).eval()
+        for p in self.model.parameters():
+            p.requires_grad_(False)
+        self.decay, self.ramp, self.updates = decay, ramp, 0
+
+    @torch.no_grad()
+    def update(self, model: PoseNet) -> None:
+        self.updates += 1
+        d = self.decay * (1 - math.exp(-self.updates / self.ramp))
+        source = model.state_dict()
+        for name, value in self.model.state_dict().items():
+            if value.dtype.is_floating_point:
+                value.mul_(d).add_(source[name].detach(), alpha=1 - d)
+            else:
+                value.copy_(source[name])
+
+
+def learning_rate(config: TrainConfig, step: int, steps_per_epoch: int) -> float:
+    """Linear warm-up for ``warmup_epochs``, then cosine decay to ``final_lr_fraction``."""
+    s = config.schedule
+    warmup = max(1, int(s.warmup_epochs * steps_per_epoch))
+    total = max(warmup + 1, s.epochs * steps_per_epoch)
+    if step < warmup:
+        return s.lr * (step + 1) / warmup
+    progress = (step - warmup) / (total - warmup)
+    return s.lr * (
+        s.final_lr_fraction + (1 - s.final_lr_fraction) * 0.5 * (1 + math.cos(math.pi * progress))
+    )
+
+
+def _device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _optimizer(model: PoseNet, config: TrainConfig) -> torch.optim.Optimizer:
+    s = config.schedule
+    decay, no_decay = [], []
+    for name, p in model.named_parameters():
+        (no_decay if p.ndim <= 1 or name.endswith(".bias") else decay).append(p)
+    groups = [
+        {"params": decay, "weight_decay": s.weight_decay},
+        {"params": no_decay, "weight_decay": 0.0},
+    ]
+    if s.optimizer == "sgd":
+        return torch.optim.SGD(groups, lr=s.lr, momentum=s.momentum, nesterov=True)
+    if s.optimizer == "adamw":
+        return torch.optim.AdamW(groups, lr=s.lr)
+    raise ValueError(f"unknown optimizer {s.optimizer!r} (adamw or sgd)")
+
+
+class Trainer:
+    """Trains one model; ``run()`` goes until ``schedule.epochs`` or ``max_steps``.
+
+    Args:
+        config: the training configuration.
+        out_dir: run folder (checkpoints last.pt / best.pt, log.csv, plots).
+        validator: optional validation hook, run every ``val_every`` epochs.
+        resume: continue from ``out_dir/last.pt``.
+    """
+
+    def __init__(
+        self,
+        config: TrainConfig,
+        out_dir: Path,
+        validator: Validator | None = None,
+        resume: bool = False,
+    ) -> None:
+        self.config, self.out_dir, self.validator = config, Path(out_dir), validator
+        s = config.schedule
+        torch.set_num_threads(s.threads or os.cpu_count() or 1)
+        torch.manual_seed(s.seed)
+        self.device = _device(s.device)
+        self.model = PoseNet(config.network_config()).to(self.device)
+        self.ema = ModelEMA(self.model, s.ema_decay)
+        self.optimizer = _optimizer(self.model, config)
+        self.dataset = PoseDataset(
+            config.data.train,
+            config.obj_ids,
+            config.input_size,
+            config.augment,
+            load_photos(config.data.occluders),
+            config.data.min_visib,
+            s.seed,
+        )
+        self.grid = predictor_grid(
+            config.input_size, self.model.strides, self.model.head.num_anchors, config.anchors
+        )
+        self.loss = PoseLoss(config.loss, self.grid, config.input_size)
+        self.steps_per_epoch = max(1, s.epoch_size // s.batch_size)
+        self.epoch, self.best_score, self.history = 0, -math.inf, []
+        if resume:
+            self._restore(load_checkpoint(self.out_dir / "last.pt"))
+
+    def _restore(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        self.ema.model.load_state_dict(state["ema"])
+        self.ema.updates = state["ema_updates"]
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.epoch = state["epoch"] + 1
+        self.best_score = state["best_score"]
+        self.history = state["history"]
+
+    def _loader(self, epoch: int) -> DataLoader:
+        s = self.config.schedule
+        self.dataset.epoch = epoch
+        generator = torch.Generator().manual_seed(s.seed * 100_003 + epoch)
+        sampler = WeightedRandomSampler(
+            self.dataset.mixing_weights(), self.steps_per_epoch * s.batch_size, generator=generator
+        )
+        return DataLoader(
+            self.dataset,
+            s.batch_size,
+            sampler=sampler,
+            num_workers=s.workers,
+            collate_fn=collate,
+            drop_last=True,
+            persistent_workers=False,
+        )
+
+    def train_step(self, images: torch.Tensor, keypoints: list, classes: list, step: int) -> dict:
+        """One optimiser step; returns the loss terms (floats)."""
+        for group in self.optimizer.param_groups:
+            group["lr"] = learning_rate(self.config, step, self.steps_per_epoch)
+        targets = assign_targets(
+            keypoints,
+            classes,
+            self.grid,
+            self.model.strides,
+            self.config.input_size,
+            self.config.anchors,
+        )
+        self.model.train()
+        raw = self.model(images.to(self.device, non_blocking=True))
+        total, terms = self.loss(raw, targets, self.epoch)
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.config.schedule.grad_clip)
+        self.optimizer.step()
+        self.ema.update(self.model)
+        return {"loss": float(total.detach()), **terms, "positives": len(targets)}
+
+    def run(self, max_steps: int | None = None) -> list[dict]:
+        """Train; stop after ``max_steps`` optimiser steps in this call if given."""
+        steps_done = 0
+        while self.epoch < self.config.schedule.epochs:
+            sums: dict[str, float] = {}
+            start = time.time()
+            bar = tqdm(
+                self._loader(self.epoch),
+                total=self.steps_per_epoch,
+                desc=f"epoch {self.epoch}",
+                dynamic_ncols=True,
+                leave=False,
+            )
+            for i, (images, keypoints, classes) in enumerate(bar):
+                terms = self.train_step(
+                    images, keypoints, classes, self.epoch * self.steps_per_epoch + i
+                )
+                for k, v in terms.items():
+                    sums[k] = sums.get(k, 0.0) + v
+                bar.set_postfix(
+                    {k: f"{v / (i + 1):.3f}" for k, v in sums.items() if k != "positives"}
+                )
+                steps_done += 1
+                if max_steps is not None and steps_done >= max_steps:
+                    bar.close()
+                    return self.history
+            bar.close()
+            record = {
+                "epoch": self.epoch,
+                "seconds": time.time() - start,
+                "lr": self.optimizer.param_groups[0]["lr"],
+                **{k: v / self.steps_per_epoch for k, v in sums.items()},
+            }
+            record.update(self._validate())
+            self.history.append(record)
+            self._save(record)
+            tqdm.write(
+                " ".join(
+                    f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
+                    for k, v in record.items()
+                )
+            )
+            self.epoch += 1
+        return self.history
+
+    def _validate(self) -> dict[str, float]:
+        s = self.config.schedule
+        last = self.epoch == s.epochs - 1
+        if self.validator is None or not (last or (self.epoch + 1) % s.val_every == 0):
+            return {}
+        return self.validator(self.ema.model, self.config, self.epoch)
+
+    def _save(self, record: dict) -> None:
+        state = {
+            "config": self.config.to_dict(),
+            "model": self.model.state_dict(),
+            "ema": self.ema.model.state_dict(),
+            "ema_updates": self.ema.updates,
+            "optimizer": self.optimizer.state_dict(),
+            "epoch": self.epoch,
+            "best_score": self.best_score,
+            "history": self.history,
+        }
+        score = record.get("score")
+        if score is not None and score > self.best_score:
+            self.best_score = state["best_score"] = score
+            save_checkpoint(state, self.out_dir / "best.pt")
+        save_checkpoint(state, self.out_dir / "last.pt")
+        if self.validator is None:  # nothing to choose by: the latest weights are the best
+            save_checkpoint(state, self.out_dir / "best.pt")
+        write_log(self.history, self.out_dir / "log.csv")
+
+
+def write_log(history: list[dict], path: Path) -> None:
+    """The per-epoch records as CSV (atomic)."""
+    keys = sorted({k for r in history for k in r}, key=lambda k: (k != "epoch", k))
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, keys)
+        writer.writeheader()
+        writer.writerows(history)
+    tmp.replace(path)
