@@ -20,6 +20,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.objects import load_objects
 from bislim6d.export.synth.renderer import DrawItem, Lighting, Renderer
@@ -68,8 +69,8 @@ def main() -> None:
             item = DrawItem(str(gt.obj_id), gt.R, gt.t, label)
             placed.append(Placed(item, gt.R @ obj.centre + gt.t, obj.radius, gt.obj_id))
         start = time.perf_counter()
-        _, labels = renderer.render(frame.K, [p.item for p in placed], LIGHT)
-        masks = instance_masks(renderer, frame.K, placed, labels, corners)
+        _, labels, coverage = renderer.render(frame.K, [p.item for p in placed], LIGHT)
+        masks = instance_masks(renderer, frame.K, placed, labels, coverage, corners)
         render_ms.append(1000 * (time.perf_counter() - start))
         photo = cv2.imread(str(frame.rgb_path))
         name = f"{frame.scene_id:06d}_{frame.im_id:06d}.png"

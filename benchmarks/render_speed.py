@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.backgrounds import find_backgrounds
 from bislim6d.export.synth.compositing import camera_effects, composite
@@ -57,11 +58,13 @@ def time_stages(lmo: Path, objects, n: int, out: Path) -> dict[str, float]:
         placed = sample_scene(rng, worker.job.scene, objects, worker.K, worker.job.size)
         light, background = sample_lighting(rng), worker.backgrounds.sample(rng)
         t1 = time.perf_counter()
-        render, labels = worker.renderer.render(worker.K, [p.item for p in placed], light)
+        render, labels, coverage = worker.renderer.render(worker.K, [p.item for p in placed], light)
         t2 = time.perf_counter()
-        masks = instance_masks(worker.renderer, worker.K, placed, labels, worker.box_corners)
+        masks = instance_masks(
+            worker.renderer, worker.K, placed, labels, coverage, worker.box_corners
+        )
         t3 = time.perf_counter()
-        rgb = camera_effects(rng, composite(render, labels, background))
+        rgb = camera_effects(rng, composite(render, labels, background), worker.noise)
         t4 = time.perf_counter()
         worker.job.layout.write_image(
             index, rgb, [m.full for m in masks], [m.visible for m in masks], {"gt": []}

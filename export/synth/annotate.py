@@ -6,11 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .primitives import box_mesh
-from .renderer import Renderer
+from .renderer import COVERAGE_LABELS, Renderer
 from .scene import Placed
-
-_UNIT_BOX = box_mesh().vertices  # corners of the unit cube (each repeated), for distractors
 
 
 @dataclass
@@ -51,18 +48,7 @@ def projected_window(points_cam: np.ndarray, K: np.ndarray) -> tuple[int, int, i
 
 
 def _corners_cam(p: Placed, box_corners: dict[str, np.ndarray]) -> np.ndarray:
-    item = p.item
-    corners = box_corners[item.key] if p.obj_id is not None else _UNIT_BOX
-    return (corners * item.scale) @ item.R.T + item.t
-
-
-def _overlaps(a: tuple, b: tuple) -> bool:
-    return a[0] <= b[2] and b[0] <= a[2] and a[1] <= b[3] and b[1] <= a[3]
-
-
-def _may_occlude(front: Placed, back: Placed) -> bool:
-    """False when ``front``'s bounding sphere lies wholly behind ``back``'s (in depth)."""
-    return front.centre[2] - front.radius < back.centre[2] + back.radius
+    return (box_corners[p.item.key] * p.item.scale) @ p.item.R.T + p.item.t
 
 
 def instance_masks(
@@ -70,40 +56,42 @@ def instance_masks(
     K: np.ndarray,
     placed: list[Placed],
     labels: np.ndarray,
+    coverage: np.ndarray,
     box_corners: dict[str, np.ndarray],
 ) -> list[InstanceMasks]:
     """Full and visible masks of every object instance of a rendered scene.
 
-    The full silhouette is rendered alone in the window of the instance's projected 3D box
-    (reaching past the image if need be) unless nothing else can cover it there and the
-    window lies inside the image, in which case it equals the visible mask.
+    The full silhouette comes from the coverage bits when the window of the instance's
+    projected 3D box lies inside the rendered canvas (the image and its margin);
+    otherwise (reaching farther out, or a label beyond the coverage bits) the instance is
+    rendered alone in that window. Either way px_count_all and bbox_obj include the
+    object's pixels outside the image, as in BOP; ``mask`` holds the part inside it.
 
     Args:
         renderer: the renderer that drew ``labels``.
         K: (3, 3) intrinsics.
         placed: the scene (objects carry labels 1..n, distractors DISTRACTOR_LABEL).
         labels: (H, W) uint8 label image from ``Renderer.render``.
+        coverage: (H, W) uint32 coverage bits from ``Renderer.render``.
         box_corners: per mesh key, (8, 3) mm corners of the model's 3D box.
     """
     height, width = labels.shape
-    windows = [projected_window(_corners_cam(p, box_corners), K) for p in placed]
+    margin = renderer.margin
     results = []
-    for i, p in enumerate(placed):
+    for p in placed:
         if p.obj_id is None:
             continue
-        visible = labels == p.item.label
-        win = windows[i]
-        inside = win[0] >= 0 and win[1] >= 0 and win[2] < width and win[3] < height
-        alone = not any(
-            _overlaps(win, w) and _may_occlude(placed[j], p)
-            for j, w in enumerate(windows)
-            if j != i
-        )
-        if inside and alone:
-            full, count_all, bbox_obj = visible, int(visible.sum()), bbox_xywh(visible)
+        label = p.item.label
+        visible = labels == label
+        x0, y0, x1, y1 = projected_window(_corners_cam(p, box_corners), K)
+        in_canvas = min(x0, y0) >= -margin and x1 < width + margin and y1 < height + margin
+        if in_canvas and label <= COVERAGE_LABELS:
+            canvas_mask = (coverage & np.uint32(1 << (label - 1))) != 0
+            full = canvas_mask[margin : margin + height, margin : margin + width]
+            count_all, bbox_obj = int(canvas_mask.sum()), bbox_xywh(canvas_mask, -margin, -margin)
         else:
-            x0, y0 = max(win[0], -width), max(win[1], -height)
-            x1, y1 = min(win[2], 2 * width - 1), min(win[3], 2 * height - 1)
+            x0, y0 = max(x0, -width), max(y0, -height)
+            x1, y1 = min(x1, 2 * width - 1), min(y1, 2 * height - 1)
             window_mask = renderer.render_silhouette(K, p.item, (x0, y0, x1 - x0 + 1, y1 - y0 + 1))
             full = _paste(window_mask, x0, y0, width, height)
             count_all, bbox_obj = int(window_mask.sum()), bbox_xywh(window_mask, x0, y0)

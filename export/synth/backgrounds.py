@@ -6,6 +6,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
 from bislim6d.runtime.bop import IMAGE_SUFFIXES
 from bislim6d.runtime.errors import DatasetError, ImageReadError
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 import numpy as np
+
 from bislim6d.runtime.bop import read_json
 from bislim6d.runtime.camera import load_camera
 from bislim6d.runtime.errors import CameraError, DatasetError

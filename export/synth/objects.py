@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from bislim6d.runtime.bop import read_json
 from bislim6d.runtime.errors import DatasetError
 from bislim6d.runtime.ply import Mesh, read_ply, write_ply

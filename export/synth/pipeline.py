@@ -14,14 +14,16 @@ from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
+from tqdm import tqdm
+
 from bislim6d.runtime.errors import DatasetError
 from bislim6d.runtime.keypoints import keypoints_from_vertices
-from tqdm import tqdm
 
 from .annotate import instance_masks
 from .backgrounds import BackgroundSource, load_backgrounds
-from .compositing import camera_effects, composite
+from .compositing import NoiseBank, camera_effects, composite
 from .lighting import sample_lighting
 from .objects import SynthObject
 from .primitives import PRIMITIVES
@@ -75,6 +77,7 @@ class ImageRenderer:
             self.renderer.add_mesh(name, make())
         images = load_backgrounds([Path(p) for p in job.backgrounds], job.size)
         self.backgrounds = BackgroundSource(images, job.size)
+        self.noise = NoiseBank(job.size, job.seed)
 
     def render(self, index: int) -> dict:
         """Image ``index``: RGB (H, W, 3) uint8, masks and its BOP record (not written)."""
@@ -82,9 +85,9 @@ class ImageRenderer:
         placed = sample_scene(rng, self.job.scene, self.objects, self.K, self.job.size)
         light = sample_lighting(rng)
         background = self.backgrounds.sample(rng)
-        render, labels = self.renderer.render(self.K, [p.item for p in placed], light)
-        masks = instance_masks(self.renderer, self.K, placed, labels, self.box_corners)
-        rgb = camera_effects(rng, composite(render, labels, background))
+        render, labels, coverage = self.renderer.render(self.K, [p.item for p in placed], light)
+        masks = instance_masks(self.renderer, self.K, placed, labels, coverage, self.box_corners)
+        rgb = camera_effects(rng, composite(render, labels, background), self.noise)
         # Instances with no visible pixel (outside the image or hidden) are not annotated.
         instances = [p for p in placed if p.obj_id is not None]
         kept = [(p, m) for p, m in zip(instances, masks, strict=True) if m.info["px_count_visib"]]
@@ -120,6 +123,7 @@ _WORKER: ImageRenderer | None = None
 
 def _init_worker(job: SynthJob, objects: list[SynthObject]) -> None:
     global _WORKER
+    cv2.setNumThreads(1)  # one process per core already
     _WORKER = ImageRenderer(job, objects)
 
 

@@ -8,6 +8,7 @@ renderer tints them per draw.
 from __future__ import annotations
 
 import numpy as np
+
 from bislim6d.runtime.ply import Mesh
 
 from .objects import vertex_normals

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
 from bislim6d.runtime.errors import DatasetError
 
 RECORDS = ".records"

@@ -8,19 +8,33 @@ import pytest
 
 pytest.importorskip("moderngl", reason="moderngl (the [train] extra) is not installed")
 
-from bislim6d.export.synth.renderer import Renderer, RendererError  # noqa: E402
-from bislim6d.runtime.ply import write_ply  # noqa: E402
 from synth_helpers import HEIGHT, WIDTH, coloured_box  # noqa: E402
 
+from bislim6d.export.synth.renderer import Renderer, RendererError  # noqa: E402
+from bislim6d.runtime.ply import write_ply  # noqa: E402
 
-@pytest.fixture(scope="module")
-def renderer() -> Renderer:
+
+def make_renderer(margin: int) -> Renderer:
     try:
-        r = Renderer(WIDTH, HEIGHT)
+        r = Renderer(WIDTH, HEIGHT, margin=margin)
     except RendererError as exc:
         pytest.skip(f"no headless OpenGL context here: {exc}")
     r.add_mesh("box", coloured_box((60.0, 40.0, 80.0)))
     r.add_mesh("plate", coloured_box((200.0, 200.0, 5.0)))
+    return r
+
+
+@pytest.fixture(scope="module")
+def renderer() -> Renderer:
+    r = make_renderer(margin=128)
+    yield r
+    r.release()
+
+
+@pytest.fixture(scope="module", params=[128, 4], ids=["margin128", "margin4"])
+def any_margin_renderer(request) -> Renderer:
+    """Renderers whose margin does / does not hold a truncated object (solo pass then)."""
+    r = make_renderer(margin=request.param)
     yield r
     r.release()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from bislim6d.export.synth.primitives import box_mesh
 from bislim6d.runtime.ply import Mesh
 

@@ -8,10 +8,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from click.testing import CliRunner
+
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.cli import cli
 from bislim6d.runtime.keypoints import project
-from click.testing import CliRunner
 
 ARGS = ["--n", "4", "--size", "160x120", "--workers", "1", "--quiet", "--scene-size", "3"]
 
@@ -103,8 +104,9 @@ def test_two_workers_give_the_same_images(dataset: Path, box_ply: Path, tmp_path
 
 
 def test_single_mesh_in_metres(renderer, tmp_path: Path) -> None:
-    from bislim6d.runtime.ply import read_ply, write_ply
     from synth_helpers import coloured_box
+
+    from bislim6d.runtime.ply import read_ply, write_ply
 
     mesh = coloured_box((60.0, 40.0, 80.0))
     mesh.vertices = mesh.vertices / 1000.0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from bislim6d.export.synth.geometry import (
     backproject,
     look_at_rotation,

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from bislim6d.export.synth.objects import (
     load_objects,
     max_pairwise_distance,

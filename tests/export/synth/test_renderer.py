@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+from synth_helpers import K_TEST, coloured_box
+
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.geometry import look_at_rotation, shifted_intrinsics
 from bislim6d.export.synth.renderer import DISTRACTOR_LABEL, DrawItem, Lighting
 from bislim6d.export.synth.scene import Placed
 from bislim6d.runtime.keypoints import keypoints_from_vertices, project
-from synth_helpers import K_TEST, coloured_box
 
 LIGHT = Lighting(np.array([0.0, 0.0, -1.0]), np.full(3, 0.7), np.full(3, 0.3))
 BOX = coloured_box((60.0, 40.0, 80.0)).vertices
@@ -30,7 +31,7 @@ def placed(item: DrawItem, radius: float = 60.0, obj_id: int | None = 1) -> Plac
 def test_mask_bbox_equals_projected_vertex_bbox(renderer) -> None:
     for t in [(0.0, 0.0, 500.0), (-55.0, 38.0, 430.0), (62.0, -41.0, 700.0)]:
         item = tilted(t)
-        _, labels = renderer.render(K_TEST, [item], LIGHT)
+        _, labels, coverage = renderer.render(K_TEST, [item], LIGHT)
         ys, xs = np.nonzero(labels == 1)
         uv = project(BOX, item.R, item.t, K_TEST)
         assert abs(xs.min() - uv[:, 0].min()) <= 1 and abs(xs.max() - uv[:, 0].max()) <= 1
@@ -43,7 +44,7 @@ def test_mask_bbox_equals_projected_vertex_bbox(renderer) -> None:
 
 def test_silhouette_window_matches_full_render(renderer) -> None:
     item = tilted((20.0, -10.0, 450.0))
-    _, labels = renderer.render(K_TEST, [item], LIGHT)
+    _, labels, coverage = renderer.render(K_TEST, [item], LIGHT)
     window = renderer.render_silhouette(K_TEST, item, (-50, -30, 420, 300))
     assert np.array_equal(window[30 : 30 + 240, 50 : 50 + 320], labels == 1)
 
@@ -52,7 +53,7 @@ def test_nearer_object_wins_whatever_the_draw_order(renderer) -> None:
     near = DrawItem("box", np.eye(3), np.array([0.0, 0.0, 400.0]), label=1)
     far = DrawItem("plate", np.eye(3), np.array([10.0, 5.0, 600.0]), label=2)
     for order in ([near, far], [far, near]):
-        _, labels = renderer.render(K_TEST, order, LIGHT)
+        _, labels, coverage = renderer.render(K_TEST, order, LIGHT)
         centre = project(np.zeros((1, 3)), np.eye(3), near.t, K_TEST)[0].astype(int)
         assert labels[centre[1], centre[0]] == 1
         assert (labels == 2).sum() > 0  # the plate shows around the box
@@ -60,8 +61,8 @@ def test_nearer_object_wins_whatever_the_draw_order(renderer) -> None:
 
 def test_visib_fract_lone_and_occluded(renderer) -> None:
     target = tilted((0.0, 0.0, 600.0))
-    _, labels = renderer.render(K_TEST, [target], LIGHT)
-    (alone,) = instance_masks(renderer, K_TEST, [placed(target)], labels, CORNERS)
+    _, labels, coverage = renderer.render(K_TEST, [target], LIGHT)
+    (alone,) = instance_masks(renderer, K_TEST, [placed(target)], labels, coverage, CORNERS)
     assert alone.info["visib_fract"] == 1.0
     assert alone.info["px_count_all"] == alone.info["px_count_visib"] == labels.astype(bool).sum()
 
@@ -69,20 +70,23 @@ def test_visib_fract_lone_and_occluded(renderer) -> None:
         "box", np.eye(3), np.array([25.0, 0.0, 350.0]), DISTRACTOR_LABEL, np.full(3, 0.5)
     )
     scene = [placed(target), placed(occluder, 40.0, None)]
-    _, labels = renderer.render(K_TEST, [target, occluder], LIGHT)
-    (hidden,) = instance_masks(renderer, K_TEST, scene, labels, CORNERS)
+    _, labels, coverage = renderer.render(K_TEST, [target, occluder], LIGHT)
+    (hidden,) = instance_masks(renderer, K_TEST, scene, labels, coverage, CORNERS)
     assert 0.05 < hidden.info["visib_fract"] < 0.95
     assert hidden.info["px_count_all"] == alone.info["px_count_all"]
     assert np.array_equal(hidden.full, alone.full)
     assert not np.any(hidden.visible & ~hidden.full)
+    drawn_alone = renderer.render_silhouette(K_TEST, target, (0, 0, 320, 240))
+    assert np.array_equal(hidden.full, drawn_alone)  # coverage bits == solo render
 
 
-def test_truncated_object_counts_pixels_outside_the_image(renderer) -> None:
+def test_truncated_object_counts_pixels_outside_the_image(any_margin_renderer) -> None:
+    renderer = any_margin_renderer
     item = tilted((-265.0, 0.0, 500.0))  # centre projects left of the image
-    _, labels = renderer.render(K_TEST, [item], LIGHT)
-    (cut,) = instance_masks(renderer, K_TEST, [placed(item)], labels, CORNERS)
+    _, labels, coverage = renderer.render(K_TEST, [item], LIGHT)
+    (cut,) = instance_masks(renderer, K_TEST, [placed(item)], labels, coverage, CORNERS)
     # The same view with the principal point moved 200 px right: all of it inside.
-    _, whole = renderer.render(shifted_intrinsics(K_TEST, -200, 0), [item], LIGHT)
+    _, whole, _ = renderer.render(shifted_intrinsics(K_TEST, -200, 0), [item], LIGHT)
     assert whole[:, 0].sum() == 0 and (whole > 0).sum() > (labels > 0).sum()
     assert cut.info["px_count_all"] == (whole > 0).sum()
     assert cut.info["bbox_obj"][0] < 0
