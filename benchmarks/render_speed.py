@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -41,11 +42,23 @@ def make_job(lmo: Path, out: Path) -> SynthJob:
     )
 
 
-def time_pipeline(job_dir: Path, lmo: Path, objects, n: int, workers: int) -> float:
+def cpu_seconds() -> float:
+    """User + system CPU time of this process and its finished children."""
+    own, children = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def time_pipeline(job_dir: Path, lmo: Path, objects, n: int, workers: int) -> dict[str, float]:
+    """Wall seconds, images/s and CPU seconds per image of one full render of n images."""
     job = make_job(lmo, job_dir)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), cpu_seconds()
     render_dataset(job, objects, n, workers, progress=False)
-    return time.perf_counter() - start
+    seconds = time.perf_counter() - start
+    cpu_per_image = (cpu_seconds() - cpu) / n
+    return {"seconds": seconds, "images_per_s": n / seconds, "cpu_s_per_image": cpu_per_image}
 
 
 def time_stages(lmo: Path, objects, n: int, out: Path) -> dict[str, float]:
@@ -88,8 +101,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         stages = time_stages(args.lmo, objects, min(args.n, 100), Path(tmp) / "stages")
         for workers in args.workers:
-            seconds = time_pipeline(Path(tmp) / f"w{workers}", args.lmo, objects, args.n, workers)
-            runs[str(workers)] = {"seconds": seconds, "images_per_s": args.n / seconds}
+            runs[str(workers)] = time_pipeline(
+                Path(tmp) / f"w{workers}", args.lmo, objects, args.n, workers
+            )
     result = {
         "command": f"python benchmarks/render_speed.py --n {args.n} --workers "
         + " ".join(map(str, args.workers)),
@@ -112,11 +126,16 @@ def main() -> None:
         f"CPUs: {result['cpu_count']}; load average before/after: "
         f"{load_before[0]:.2f} / {result['loadavg_after'][0]:.2f} (other jobs share the machine)",
         "",
-        "| workers | images | seconds | images/s |",
-        "|---|---|---|---|",
+        "images/s is wall-clock throughput on this shared machine. CPU ms/image is the CPU",
+        "time of all processes (worker start-up included) per image; the idle-2-core bound",
+        "= 2 cores / CPU time per image, the rate both cores would give without other jobs.",
+        "",
+        "| workers | images | seconds | images/s | CPU ms/image | idle-2-core bound, images/s |",
+        "|---|---|---|---|---|---|",
     ]
     lines += [
-        f"| {w} | {args.n} | {r['seconds']:.1f} | {r['images_per_s']:.1f} |"
+        f"| {w} | {args.n} | {r['seconds']:.1f} | {r['images_per_s']:.1f} | "
+        f"{1000 * r['cpu_s_per_image']:.0f} | {2 / r['cpu_s_per_image']:.1f} |"
         for w, r in runs.items()
     ]
     lines += ["", "Stages, one process, ms per image:", ""]

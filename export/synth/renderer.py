@@ -11,6 +11,7 @@ second, colour-free pass draws one instance alone into a window of the image pla
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -157,6 +158,33 @@ def cache_friendly(mesh: Mesh) -> Mesh:
     return Mesh(mesh.vertices[order], renumber[faces], mesh.colors[order], mesh.normals[order])
 
 
+def is_closed_and_outward(mesh: Mesh) -> bool:
+    """True when every directed edge occurs once and its reverse too (closed, consistently
+    wound) and the enclosed signed volume is positive (counter-clockwise seen from outside).
+    Vertices at the same position count as one (flat-shaded meshes repeat them)."""
+    points, weld = np.unique(mesh.vertices, axis=0, return_inverse=True)
+    faces = weld.reshape(-1)[mesh.faces]
+    n = np.int64(len(points))
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    codes = directed[:, 0] * n + directed[:, 1]
+    unique = np.unique(codes)
+    if len(unique) != len(codes) or not np.isin(directed[:, 1] * n + directed[:, 0], unique).all():
+        return False
+    tri = points[faces]
+    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()) > 0
+
+
+def _in_own_context(method):
+    """Run a Renderer method with its GL context current (several may live in a process)."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.ctx:
+            return method(self, *args, **kwargs)
+
+    return wrapper
+
+
 class Renderer:
     """Renders scenes of meshes at poses through intrinsics K.
 
@@ -195,8 +223,15 @@ class Renderer:
         )
         self._vaos: dict[str, tuple] = {}
 
-    def add_mesh(self, key: str, mesh: Mesh) -> None:
-        """Upload a mesh (vertices mm, faces, colours uint8, normals) under a name."""
+    @_in_own_context
+    def add_mesh(self, key: str, mesh: Mesh, cull: bool | None = None) -> None:
+        """Upload a mesh (vertices mm, faces, colours uint8, normals) under a name.
+
+        ``cull`` skips back faces; by default it is on for closed meshes wound outward,
+        whose back faces can never be seen, and off for all others.
+        """
+        if cull is None:
+            cull = is_closed_and_outward(mesh)
         mesh = cache_friendly(mesh)
         pos = self.ctx.buffer(_f4(mesh.vertices))
         normals = self.ctx.buffer(_f4(mesh.normals))
@@ -211,7 +246,18 @@ class Renderer:
         silhouette = self.ctx.vertex_array(
             self.silhouette, [(pos, "3f", "in_pos")], index, index_element_size=4
         )
-        self._vaos[key] = (shaded, silhouette)
+        self._vaos[key] = (shaded, silhouette, cull)
+
+    def _set_culling(self, cull: bool) -> None:
+        import moderngl
+
+        # The image is not flipped (v down = GL window y up), which mirrors the winding:
+        # an outward counter-clockwise face appears clockwise in window coordinates.
+        self.ctx.front_face = "cw"
+        if cull:
+            self.ctx.enable(moderngl.CULL_FACE)
+        else:
+            self.ctx.disable(moderngl.CULL_FACE)
 
     @staticmethod
     def _set_pose(program, item: DrawItem) -> None:
@@ -219,6 +265,7 @@ class Renderer:
         program["t"].write(_f4(item.t))
         program["S"].write(_f4(item.scale))
 
+    @_in_own_context
     def render(
         self, K: np.ndarray, items: list[DrawItem], light: Lighting
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -255,13 +302,16 @@ class Renderer:
             program["label"].value = float(item.label)
             has_bit = 1 <= item.label <= COVERAGE_LABELS
             program["coverage_bit"].value = 1 << (item.label - 1) if has_bit else 0
-            self._vaos[item.key][0].render()
+            shaded, _, cull = self._vaos[item.key]
+            self._set_culling(cull)
+            shaded.render()
         raw = self.fbo.read(viewport=(m, m, self.width, self.height), components=4, alignment=1)
         image = np.frombuffer(raw, np.uint8).reshape(self.height, self.width, 4)
         self.ctx.memory_barrier()
         coverage = np.frombuffer(self.coverage.read(), np.uint32).reshape(canvas_h, canvas_w)
         return image[:, :, :3], image[:, :, 3], coverage
 
+    @_in_own_context
     def render_silhouette(
         self, K: np.ndarray, item: DrawItem, window: tuple[int, int, int, int]
     ) -> np.ndarray:
@@ -289,7 +339,9 @@ class Renderer:
             _f4(gl_projection(shifted_intrinsics(K, x0, y0), w, h, NEAR_MM, FAR_MM).T)
         )
         self._set_pose(program, item)
-        self._vaos[item.key][1].render()
+        _, silhouette, cull = self._vaos[item.key]
+        self._set_culling(cull)
+        silhouette.render()
         raw = self.sil_fbo.read(viewport=(0, 0, w, h), components=1, alignment=1)
         return np.frombuffer(raw, np.uint8).reshape(h, w) > 127
 

@@ -92,3 +92,23 @@ def test_truncated_object_counts_pixels_outside_the_image(any_margin_renderer) -
     assert cut.info["bbox_obj"][0] < 0
     assert cut.info["bbox_obj"][0] + 200 == np.nonzero((whole > 0).any(axis=0))[0][0]
     assert 0.0 < cut.info["visib_fract"] < 1.0
+
+
+def test_back_face_culling_changes_no_pixel(renderer) -> None:
+    from bislim6d.export.synth.renderer import is_closed_and_outward
+    from bislim6d.runtime.ply import Mesh
+
+    box = coloured_box((60.0, 40.0, 80.0))
+    assert is_closed_and_outward(box)
+    assert not is_closed_and_outward(
+        Mesh(box.vertices, box.faces[:, ::-1], box.colors, box.normals)
+    )
+    assert not is_closed_and_outward(Mesh(box.vertices, box.faces[:-1], box.colors, box.normals))
+    renderer.add_mesh("box_nocull", box, cull=False)
+    for t in [(0.0, 0.0, 500.0), (-55.0, 38.0, 430.0)]:
+        culled = renderer.render(K_TEST, [tilted(t)], LIGHT)
+        item = tilted(t)
+        item.key = "box_nocull"
+        plain = renderer.render(K_TEST, [item], LIGHT)
+        for a, b in zip(culled, plain, strict=True):
+            assert np.array_equal(a, b)
