@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+from _common import SHARED, write_results
 
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.objects import load_objects
@@ -28,8 +28,6 @@ from bislim6d.export.synth.scene import Placed
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.keypoints import keypoints_from_vertices
 
-REPO = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("BISLIM6D_SHARED", REPO / ".." / "shared")).resolve()
 LIGHT = Lighting(np.array([0.0, 0.0, -1.0]), np.full(3, 0.7), np.full(3, 0.3))
 PALETTE = [(0, 255, 0), (255, 0, 255), (0, 255, 255), (255, 128, 0), (0, 128, 255), (255, 255, 0)]
 
@@ -121,9 +119,6 @@ def main() -> None:
         "overlays": str(args.out),
         "rows": rows,
     }
-    results = REPO / "benchmarks" / "results"
-    results.mkdir(parents=True, exist_ok=True)
-    (results / "reality_check.json").write_text(json.dumps(summary, indent=1))
     lines = [
         "# synth renderer vs LM-O ground truth",
         "",
@@ -138,8 +133,7 @@ def main() -> None:
         f"Render + masks: {summary['render_and_masks_ms_per_image']:.1f} ms per image. "
         f"Overlays (outlines of the rendered silhouettes on the photos): {args.out}",
     ]
-    (results / "reality_check.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_results("reality_check", summary, lines)
 
 
 def _bop_info(frame, inst: int) -> dict:

@@ -11,7 +11,6 @@ Usage: python benchmarks/render_speed.py [--n 400] [--workers 1 2] [--lmo DIR]
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import resource
 import tempfile
@@ -19,6 +18,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _common import SHARED, write_results
 
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.backgrounds import find_backgrounds
@@ -29,9 +29,6 @@ from bislim6d.export.synth.pipeline import ImageRenderer, SynthJob, render_datas
 from bislim6d.export.synth.scene import SceneConfig, sample_scene
 from bislim6d.export.synth.writer import Layout
 from bislim6d.runtime.bop import read_camera_json
-
-REPO = Path(__file__).resolve().parents[1]
-SHARED = Path(os.environ.get("BISLIM6D_SHARED", REPO / ".." / "shared")).resolve()
 
 
 def make_job(lmo: Path, out: Path) -> SynthJob:
@@ -116,9 +113,6 @@ def main() -> None:
         "runs": runs,
         "stage_ms_one_process": stages,
     }
-    out_dir = REPO / "benchmarks" / "results"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "render_speed.json").write_text(json.dumps(result, indent=1))
     lines = [
         "# bislim6d synth render speed (LM-O meshes, 640x480, full pipeline)",
         "",
@@ -140,8 +134,7 @@ def main() -> None:
     ]
     lines += ["", "Stages, one process, ms per image:", ""]
     lines += [f"- {k}: {v:.1f}" for k, v in stages.items()]
-    (out_dir / "render_speed.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    write_results("render_speed", result, lines)
 
 
 if __name__ == "__main__":

@@ -82,22 +82,25 @@ def instance_masks(
         if p.obj_id is None:
             continue
         label = p.item.label
-        visible = labels == label
         x0, y0, x1, y1 = projected_window(_corners_cam(p, box_corners), K)
         in_canvas = min(x0, y0) >= -margin and x1 < width + margin and y1 < height + margin
         if in_canvas and label <= COVERAGE_LABELS:
-            canvas_mask = (coverage & np.uint32(1 << (label - 1))) != 0
-            full = canvas_mask[margin : margin + height, margin : margin + width]
-            count_all, bbox_obj = int(canvas_mask.sum()), bbox_xywh(canvas_mask, -margin, -margin)
+            bits = coverage[y0 + margin : y1 + margin + 1, x0 + margin : x1 + margin + 1]
+            window_mask = (bits & np.uint32(1 << (label - 1))) != 0
         else:
             x0, y0 = max(x0, -width), max(y0, -height)
             x1, y1 = min(x1, 2 * width - 1), min(y1, 2 * height - 1)
             window_mask = renderer.render_silhouette(K, p.item, (x0, y0, x1 - x0 + 1, y1 - y0 + 1))
-            full = _paste(window_mask, x0, y0, width, height)
-            count_all, bbox_obj = int(window_mask.sum()), bbox_xywh(window_mask, x0, y0)
-        count_visib = int(visible.sum())
+        # The silhouette lies inside the window, so only that part of the image is examined.
+        full, visible = np.zeros((2, height, width), bool)
+        overlap = _overlap(x0, y0, window_mask.shape, (height, width))
+        if overlap is not None:
+            in_image, in_window = overlap
+            full[in_image] = window_mask[in_window]
+            visible[in_image] = labels[in_image] == label
+        count_all, count_visib = int(window_mask.sum()), int(visible.sum())
         info = {
-            "bbox_obj": bbox_obj,
+            "bbox_obj": bbox_xywh(window_mask, x0, y0),
             "bbox_visib": bbox_xywh(visible),
             "px_count_all": count_all,
             "px_count_valid": int(full.sum()),
@@ -108,12 +111,13 @@ def instance_masks(
     return results
 
 
-def _paste(window_mask: np.ndarray, x0: int, y0: int, width: int, height: int) -> np.ndarray:
-    """The part of a window mask (h, w) at image offset (x0, y0) inside the image (H, W)."""
-    full = np.zeros((height, width), bool)
-    h, w = window_mask.shape
+def _overlap(x0: int, y0: int, window_shape: tuple[int, int], image_shape: tuple[int, int]):
+    """Slices (image, window) of the part of a window at image offset (x0, y0) inside the
+    image, or None when they do not overlap."""
+    (h, w), (height, width) = window_shape, image_shape
     ix0, iy0 = max(x0, 0), max(y0, 0)
     ix1, iy1 = min(x0 + w, width), min(y0 + h, height)
-    if ix1 > ix0 and iy1 > iy0:
-        full[iy0:iy1, ix0:ix1] = window_mask[iy0 - y0 : iy1 - y0, ix0 - x0 : ix1 - x0]
-    return full
+    if ix1 <= ix0 or iy1 <= iy0:
+        return None
+    in_image = (slice(iy0, iy1), slice(ix0, ix1))
+    return in_image, (slice(iy0 - y0, iy1 - y0), slice(ix0 - x0, ix1 - x0))

@@ -49,7 +49,7 @@ def random_crop(rng: np.random.Generator, image: np.ndarray, size: tuple[int, in
     crop = cv2.resize(
         image[y0 : y0 + ch, x0 : x0 + cw], (width, height), interpolation=cv2.INTER_LINEAR
     )
-    return crop[:, ::-1] if rng.random() < 0.5 else crop
+    return cv2.flip(crop, 1) if rng.random() < 0.5 else crop
 
 
 def procedural_background(rng: np.random.Generator, size: tuple[int, int]) -> np.ndarray:

@@ -11,8 +11,7 @@ def composite(render: np.ndarray, labels: np.ndarray, background: np.ndarray) ->
 
     Writes into ``background`` (a fresh crop) and returns it.
     """
-    np.copyto(background, render, where=(labels > 0)[:, :, None])
-    return background
+    return cv2.copyTo(render, labels, background)  # copies where labels != 0
 
 
 class NoiseBank:
