@@ -89,7 +89,8 @@ def main() -> None:
                     "inside_image": bool(inside),
                     "bbox_obj_ours": ours.tolist(),
                     "bbox_obj_bop": bop.tolist(),
-                    "corner_diff_px": np.abs(
+                    # ours - BOP for x_min, y_min, x_max, y_max
+                    "corner_diff_px": (
                         np.r_[ours[:2], ours[:2] + ours[2:]] - np.r_[bop[:2], bop[:2] + bop[2:]]
                     ).tolist(),
                     "px_count_all_ours": m.info["px_count_all"],
@@ -97,7 +98,8 @@ def main() -> None:
                 }
             )
     inside = [r for r in rows if r["inside_image"]]
-    diffs = np.array([r["corner_diff_px"] for r in inside])
+    signed = np.array([r["corner_diff_px"] for r in inside])
+    diffs = np.abs(signed)
     ratio = np.array([r["px_count_all_ours"] / r["px_count_all_bop"] for r in inside])
     summary = {
         "command": "python benchmarks/reality_check.py "
@@ -109,6 +111,7 @@ def main() -> None:
             "mean": float(diffs.mean()),
             "max": float(diffs.max()),
             "share_within_1px": float((diffs <= 1).mean()),
+            "signed_mean_xmin_ymin_xmax_ymax": signed.mean(axis=0).tolist(),
         },
         "px_count_all_ratio": {
             "mean": float(ratio.mean()),
@@ -127,7 +130,9 @@ def main() -> None:
         f"{len(frames)} real images of scene {args.scene}, {len(rows)} instances "
         f"({len(inside)} wholly inside the image). Rendered full-silhouette box vs BOP's "
         f"bbox_obj: mean corner difference {diffs.mean():.2f} px, max {diffs.max():.0f} px, "
-        f"{100 * (diffs <= 1).mean():.0f}% of corners within 1 px. px_count_all ours/BOP: "
+        f"{100 * (diffs <= 1).mean():.0f}% of corners within 1 px; signed mean (ours - BOP) "
+        f"x_min, y_min, x_max, y_max: {', '.join(f'{v:+.2f}' for v in signed.mean(axis=0))} px. "
+        "px_count_all ours/BOP: "
         f"mean {ratio.mean():.3f} (min {ratio.min():.3f}, max {ratio.max():.3f}).",
         "",
         f"Render + masks: {summary['render_and_masks_ms_per_image']:.1f} ms per image. "
