@@ -15,6 +15,7 @@ from bislim6d.runtime.ply import write_ply  # noqa: E402
 
 
 def make_renderer(margin: int) -> Renderer:
+    pytest.importorskip("moderngl", reason="moderngl (the [train] extra) is not installed")
     try:
         r = Renderer(WIDTH, HEIGHT, margin=margin)
     except RendererError as exc:

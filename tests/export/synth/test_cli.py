@@ -126,3 +126,38 @@ def test_bad_input_is_one_clear_error(tmp_path: Path) -> None:
         cli, ["synth", str(tmp_path / "models"), str(tmp_path / "o"), "--n", "1"]
     )
     assert result.exit_code != 0 and "no obj_XXXXXX.ply" in str(result.exception)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--objects-per-image", "5-2"], "MIN <= MAX"),
+        (["--size", "64"], "expected WxH"),
+        (["--objects", "2"], "selects none"),
+        (["--distance", "10-100"], "closer than 50 mm"),
+    ],
+)
+def test_bad_options_name_the_problem(box_ply: Path, tmp_path: Path, extra, message) -> None:
+    result = CliRunner().invoke(cli, ["synth", str(box_ply), str(tmp_path / "o"), *extra])
+    assert result.exit_code != 0
+    assert message in result.output + str(result.exception)
+
+
+def test_camera_size_must_match_the_camera_file(box_ply: Path, tmp_path: Path) -> None:
+    camera = tmp_path / "camera.json"
+    camera.write_text(
+        json.dumps({"fx": 500, "fy": 500, "cx": 320, "cy": 240, "width": 640, "height": 480})
+    )
+    result = CliRunner().invoke(
+        cli,
+        ["synth", str(box_ply), str(tmp_path / "o"), "--camera", str(camera), "--size", "320x240"],
+    )
+    assert result.exit_code != 0 and "640x480" in str(result.exception)
+
+
+def test_refuses_a_folder_that_is_not_a_synth_output(box_ply: Path, tmp_path: Path) -> None:
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "notes.txt").write_text("mine")
+    result = CliRunner().invoke(cli, ["synth", str(box_ply), str(tmp_path / "o"), "--n", "1"])
+    assert result.exit_code != 0 and "not a synth output" in str(result.exception)
+    assert (tmp_path / "o" / "notes.txt").read_text() == "mine"
