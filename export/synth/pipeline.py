@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from bislim6d.runtime.errors import DatasetError
+from bislim6d.runtime.errors import Bislim6dError, DatasetError
 from bislim6d.runtime.keypoints import keypoints_from_vertices
 
 from .annotate import instance_masks
@@ -119,15 +119,21 @@ class ImageRenderer:
 
 
 _WORKER: ImageRenderer | None = None
+_INIT_ERROR: Bislim6dError | None = None
 
 
 def _init_worker(job: SynthJob, objects: list[SynthObject]) -> None:
-    global _WORKER
+    global _WORKER, _INIT_ERROR
     cv2.setNumThreads(1)  # one process per core already
-    _WORKER = ImageRenderer(job, objects)
+    try:
+        _WORKER = ImageRenderer(job, objects)
+    except Bislim6dError as exc:  # raised from _work: a pool restarts failed initialisers forever
+        _INIT_ERROR = exc
 
 
 def _work(index: int) -> int:
+    if _INIT_ERROR is not None:
+        raise _INIT_ERROR
     assert _WORKER is not None
     return _WORKER.write(index)
 

@@ -174,6 +174,15 @@ def is_closed_and_outward(mesh: Mesh) -> bool:
     return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()) > 0
 
 
+def _create_context():
+    import moderngl
+
+    try:
+        return moderngl.create_standalone_context(backend="egl")
+    except Exception as exc:  # moderngl raises plain Exception when EGL is unusable
+        raise RendererError(f"cannot create a headless OpenGL (EGL) context: {exc}") from None
+
+
 def _in_own_context(method):
     """Run a Renderer method with its GL context current (several may live in a process)."""
 
@@ -199,12 +208,7 @@ class Renderer:
     def __init__(
         self, width: int, height: int, margin: int = 128, silhouette_scale: int = 3
     ) -> None:
-        import moderngl
-
-        try:
-            self.ctx = moderngl.create_standalone_context(backend="egl")
-        except Exception as exc:  # moderngl raises plain Exception when EGL is unusable
-            raise RendererError(f"cannot create a headless OpenGL (EGL) context: {exc}") from None
+        self.ctx = _create_context()
         self.width, self.height, self.margin = width, height, margin
         canvas = (width + 2 * margin, height + 2 * margin)
         self.shaded = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_SHADED)

@@ -161,3 +161,11 @@ def test_refuses_a_folder_that_is_not_a_synth_output(box_ply: Path, tmp_path: Pa
     result = CliRunner().invoke(cli, ["synth", str(box_ply), str(tmp_path / "o"), "--n", "1"])
     assert result.exit_code != 0 and "not a synth output" in str(result.exception)
     assert (tmp_path / "o" / "notes.txt").read_text() == "mine"
+
+
+def test_a_worker_that_cannot_start_stops_the_run(box_ply: Path, tmp_path: Path) -> None:
+    (tmp_path / "bg").mkdir()
+    (tmp_path / "bg" / "broken.jpg").write_bytes(b"not an image")
+    args = ["synth", str(box_ply), str(tmp_path / "o"), "--n", "2", "--workers", "2", "--quiet"]
+    result = CliRunner().invoke(cli, [*args, "--backgrounds", str(tmp_path / "bg")])
+    assert result.exit_code != 0 and "broken.jpg: could not decode" in str(result.exception)
