@@ -85,13 +85,15 @@ class SPPF(nn.Module):
         return self.cv2(torch.cat([x, p1, p2, self.pool(p2)], dim=1))
 
 
-def channel_shuffle(x: torch.Tensor) -> torch.Tensor:
-    """Interleave the two channel halves: (B, 2, C/2, H, W) -> swap axes 1, 2 -> (B, C, H, W).
+def shuffle_order(channels: int) -> torch.Tensor:
+    """(C,) channel indices of the interleaving shuffle: 0, C/2, 1, C/2 + 1, ...
 
-    This form exports cleanly to ONNX (the batch axis is never folded into channels).
+    ``x.index_select(1, shuffle_order(C))`` equals viewing x as (B, 2, C/2, H, W), swapping
+    axes 1 and 2 and flattening back. As a constant index it exports to a single ONNX
+    Gather: no run-time shape arithmetic (Shape/Gather/Unsqueeze/Concat per reshape, about
+    5% of bislim n's onnxruntime time) and the batch axis is never folded into channels.
     """
-    b, c, h, w = x.shape
-    return x.reshape(b, 2, c // 2, h, w).transpose(1, 2).reshape(b, c, h, w)
+    return torch.arange(channels).view(2, channels // 2).t().reshape(-1)
 
 
 class GSConv(nn.Module):
@@ -102,10 +104,11 @@ class GSConv(nn.Module):
         half = c2 // 2
         self.cv1 = Conv(c1, half, k, s, act=act)
         self.cv2 = Conv(half, half, 5, 1, g=half, act=act)
+        self.register_buffer("shuffle", shuffle_order(2 * half), persistent=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x1 = self.cv1(x)
-        return channel_shuffle(torch.cat([x1, self.cv2(x1)], dim=1))
+        return torch.cat([x1, self.cv2(x1)], dim=1).index_select(1, self.shuffle)
 
 
 class GSBottleneck(nn.Module):
