@@ -1,9 +1,17 @@
-"""Static INT8 quantization (QDQ, signed activations and weights) with onnxruntime.
+"""Static INT8 quantization (QDQ, uint8 activations, int8 per-channel weights) with onnxruntime.
 
-Calibrated on real images preprocessed exactly as the runtime does. Left in fp32
-(REFERENCE.md section 7): depthwise convolutions, which INT8 makes slower on these CPUs,
-and the heads' 1x1 convs and everything after them (the keypoint tail, where 8-bit
-steps would cost sub-pixel accuracy). The quantized node names go into the metadata.
+Calibrated on real images preprocessed exactly as the runtime does. Choices, measured
+with onnxruntime 1.32 on an AVX-512 VNNI Xeon (``benchmarks/speed.py``):
+
+* U8S8, not S8S8: on x86 onnxruntime does not fuse int8-activation QDQ convs into
+  QLinearConv (it runs DequantizeLinear -> fp32 Conv -> QuantizeLinear, slower than fp32);
+  uint8 activations with int8 weights take its VNNI kernels.
+* Every operator the quantizer supports is quantized, not only the convs: with fp32
+  SiLUs, adds and concats between INT8 convs, each conv is wrapped in Q/DQ passes and
+  transposes that cost more than the INT8 convs save. Depthwise convs are quantized too:
+  alone they gain little, but keeping them fp32 adds a Q/DQ pair around each.
+* Left in fp32: the heads' 1x1 convs and everything after them (the keypoint tail, where
+  8-bit steps would cost sub-pixel accuracy). The kept node names go into the metadata.
 """
 
 from __future__ import annotations
@@ -50,20 +58,23 @@ def calibration_images(folder: Path, limit: int) -> list[Path]:
 
 
 def excluded_nodes(model: onnx.ModelProto) -> list[str]:
-    """Depthwise convs and the head convs (those feeding the output reshapes)."""
+    """The head convs (the convs feeding the output reshapes) and every node after them."""
     consumers: dict[str, list[onnx.NodeProto]] = {}
     for node in model.graph.node:
         for name in node.input:
             consumers.setdefault(name, []).append(node)
-    excluded = []
-    for node in model.graph.node:
-        if node.op_type != "Conv":
-            continue
-        group = next((a.i for a in node.attribute if a.name == "group"), 1)
-        feeds_reshape = any(c.op_type == "Reshape" for c in consumers.get(node.output[0], []))
-        if group > 1 or feeds_reshape:
-            excluded.append(node.name)
-    return excluded
+
+    def feeds_reshape(node: onnx.NodeProto) -> bool:
+        return any(c.op_type == "Reshape" for c in consumers.get(node.output[0], []))
+
+    pending = [n for n in model.graph.node if n.op_type == "Conv" and feeds_reshape(n)]
+    excluded: dict[str, None] = {}
+    while pending:
+        node = pending.pop()
+        if node.name not in excluded:
+            excluded[node.name] = None
+            pending += [c for out in node.output for c in consumers.get(out, [])]
+    return list(excluded)
 
 
 def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: int = 64) -> dict:
@@ -84,20 +95,20 @@ def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: i
             str(quantized),
             _ImageReader(tensors),
             quant_format=QuantFormat.QDQ,
-            activation_type=QuantType.QInt8,
+            activation_type=QuantType.QUInt8,
             weight_type=QuantType.QInt8,
             per_channel=True,
-            op_types_to_quantize=["Conv"],
             nodes_to_exclude=excluded,
             calibrate_method=CalibrationMethod.MinMax,
         )
         proto = onnx.load(str(quantized))
-    conv_names = [n.name for n in model.graph.node if n.op_type == "Conv"]
+    convs = {n.name for n in model.graph.node if n.op_type == "Conv"}
     record = {
-        "format": "QDQ S8S8 per-channel, MinMax calibration",
+        "format": "QDQ U8S8 (uint8 activations, int8 per-channel weights), MinMax calibration",
         "calibration_images": min(limit, len(calibration_images(calib_folder, limit))),
-        "quantized_convs": len(conv_names) - len(excluded),
-        "fp32_convs": excluded,
+        "quantized_convs": len(convs) - len(convs.intersection(excluded)),
+        "fp32_convs": [name for name in excluded if name in convs],
+        "fp32_nodes": excluded,
     }
     spec.training = {**spec.training, "quantization": record}
     write_onnx(proto, spec, int8_path)
