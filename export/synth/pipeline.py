@@ -9,7 +9,10 @@ progress and merges each finished scene's records into its JSON files.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
+import signal
+import threading
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -187,8 +190,25 @@ def _run(job: SynthJob, objects: list[SynthObject], indices: list[int], workers:
             worker.renderer.release()
         return
     ctx = mp.get_context("spawn")  # a fresh process per worker: no GL state crosses a fork
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(job, objects)) as pool:
+    with _terminate_exits(), ctx.Pool(workers, _init_worker, (job, objects)) as pool:
         yield from pool.imap_unordered(_work, indices, chunksize=4)
+
+
+@contextlib.contextmanager
+def _terminate_exits():
+    """Turn SIGTERM into SystemExit meanwhile, so that leaving the pool stops its workers."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def check_resumable(settings_path: Path, settings: dict, read) -> None:
