@@ -128,7 +128,12 @@ def _object_ids(text: str | None) -> list[int] | None:
     "--workers", type=click.IntRange(1), default=None, help="Render processes (default: CPU count)."
 )
 @click.option(
-    "--format", "fmt", type=click.Choice(["jpg", "png"]), default="jpg", show_default=True
+    "--format",
+    "fmt",
+    type=click.Choice(["jpg", "png"]),
+    default="jpg",
+    show_default=True,
+    help="Colour image format (masks are 1-bit PNGs).",
 )
 @click.option(
     "--scene-size",

@@ -65,6 +65,22 @@ class SynthJob:
         }  # fmt: skip
 
 
+@dataclass
+class RenderedImage:
+    """One finished image.
+
+    Attributes:
+        rgb: (H, W, 3) uint8 RGB.
+        masks, visible: per annotated instance, (H, W) bool full and visible masks.
+        record: {"gt": [...], "camera": {...}, "gt_info": [...]} for the scene JSONs.
+    """
+
+    rgb: np.ndarray
+    masks: list[np.ndarray]
+    visible: list[np.ndarray]
+    record: dict
+
+
 class ImageRenderer:
     """Renders and writes single images; one per process (it holds a GL context)."""
 
@@ -82,8 +98,8 @@ class ImageRenderer:
         self.backgrounds = BackgroundSource(images, job.size)
         self.noise = NoiseBank(job.size, job.seed)
 
-    def render(self, index: int) -> dict:
-        """Image ``index``: RGB (H, W, 3) uint8, masks and its BOP record (not written)."""
+    def render(self, index: int) -> RenderedImage:
+        """Image ``index`` with its masks and BOP record (not written)."""
         rng = np.random.default_rng([self.job.seed, index])
         placed = sample_scene(rng, self.job.scene, self.objects, self.K, self.job.size)
         light = sample_lighting(rng)
@@ -106,18 +122,12 @@ class ImageRenderer:
             "camera": {"cam_K": self.K.reshape(-1).tolist(), "depth_scale": 1.0},
             "gt_info": [m.info for _, m in kept],
         }
-        masks = [m for _, m in kept]
-        return {
-            "rgb": rgb,
-            "masks": [m.full for m in masks],
-            "visible": [m.visible for m in masks],
-            "record": record,
-        }
+        return RenderedImage(rgb, [m.full for _, m in kept], [m.visible for _, m in kept], record)
 
     def write(self, index: int) -> int:
         """Render image ``index`` and write its files; returns the index."""
         out = self.render(index)
-        self.job.layout.write_image(index, out["rgb"], out["masks"], out["visible"], out["record"])
+        self.job.layout.write_image(index, out.rgb, out.masks, out.visible, out.record)
         return index
 
 
