@@ -1,16 +1,33 @@
-"""Timing the pipeline: per-stage median and p90 (ms) and end-to-end FPS."""
+"""Timing the pipeline: per-stage median and p90 (ms), end-to-end FPS, and how close the
+network runs to this CPU's measured convolution peak.
+
+``peak_gflops`` measures the peak with a dense-convolution micro-benchmark in onnxruntime
+(fp32 Conv or U8S8 QLinearConv, 3x3, 256 channels, 52 x 52), with the same session options
+as the models, so that a model's achieved GFLOP/s can be read as a fraction of what this
+machine does at that moment (absolute times drift on shared machines).
+"""
 
 from __future__ import annotations
 
+import datetime
+import os
+import platform
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
+import cv2
 import numpy as np
+import onnxruntime as ort
 
 from .contract import ModelSpec
+from .errors import Bislim6dError
 from .estimator import PoseEstimator
+from .model import session_options
 from .postprocess import PostProcessor
-from .synthetic import SYNTHETIC_K, synthetic_raw
+from .sources import Source
+from .synthetic import SYNTHETIC_IMAGE_SIZE, SYNTHETIC_K, synthetic_raw
 
 
 @dataclass
@@ -22,27 +39,70 @@ class BenchmarkResult:
         runs: number of timed runs.
         fps: 1000 / median total ms.
         settings: what was measured (threads, input, ...).
+        gflops: the network's GFLOPs per image, if known.
+        peak_gflops: this CPU's measured peak GFLOP/s (``peak_gflops``), if measured.
     """
 
     stages: dict[str, dict[str, float]]
     runs: int
     fps: float
     settings: dict
+    gflops: float | None = None
+    peak_gflops: float | None = None
+
+    @property
+    def achieved_gflops(self) -> float | None:
+        """Network GFLOP/s: GFLOPs / median inference time (None without GFLOPs)."""
+        if self.gflops is None or "inference" not in self.stages:
+            return None
+        return self.gflops / (self.stages["inference"]["median"] / 1e3)
+
+    @property
+    def peak_fraction(self) -> float | None:
+        """Achieved / peak GFLOP/s (None unless both are known)."""
+        achieved = self.achieved_gflops
+        return None if achieved is None or not self.peak_gflops else achieved / self.peak_gflops
 
     def to_json(self) -> dict:
-        return {
+        result = {
             "stages_ms": self.stages,
             "runs": self.runs,
             "fps": self.fps,
             "settings": self.settings,
         }
+        if self.gflops is not None or self.peak_gflops is not None:
+            result["compute"] = {
+                "gflops": self.gflops,
+                "achieved_gflops_per_s": self.achieved_gflops,
+                "peak_gflops_per_s": self.peak_gflops,
+                "peak_fraction": self.peak_fraction,
+            }
+        return result
 
     def table(self) -> str:
         lines = [f"{'stage':<12}{'median ms':>11}{'p90 ms':>9}"]
         for stage, s in self.stages.items():
             lines.append(f"{stage:<12}{s['median']:>11.3f}{s['p90']:>9.3f}")
         lines.append(f"FPS (1000 / median total): {self.fps:.1f} over {self.runs} runs")
+        if self.peak_gflops is not None:
+            lines.append(f"peak of this CPU (dense conv): {self.peak_gflops:.0f} GFLOP/s")
+        if self.achieved_gflops is not None:
+            fraction = "" if self.peak_fraction is None else f", {self.peak_fraction:.0%} of peak"
+            lines.append(
+                f"network: {self.gflops:.2f} GFLOPs at {self.achieved_gflops:.0f} GFLOP/s{fraction}"
+            )
         return "\n".join(lines)
+
+
+def benchmark_images(source: str | Path | None, count: int = 4) -> list[np.ndarray]:
+    """BGR images of a folder/glob/file, or ``count`` generated noise images (480 x 640)."""
+    if source is None:
+        rng = np.random.default_rng(0)
+        return [rng.integers(0, 256, (*SYNTHETIC_IMAGE_SIZE, 3), np.uint8) for _ in range(count)]
+    images = [item.image for item in Source(source) if item.image is not None]
+    if not images:
+        raise Bislim6dError(f"{source}: no readable images to benchmark on")
+    return images
 
 
 def summarize(timings: list[dict[str, float]], settings: dict) -> BenchmarkResult:
@@ -68,9 +128,18 @@ def _time(run: Callable[[int], dict[str, float]], warmup: int, runs: int) -> lis
 
 
 def benchmark_estimator(
-    estimator: PoseEstimator, images: list[np.ndarray], warmup: int = 10, runs: int = 100
+    estimator: PoseEstimator,
+    images: list[np.ndarray],
+    warmup: int = 10,
+    runs: int = 100,
+    gflops: float | None = None,
+    peak: float | None = None,
 ) -> BenchmarkResult:
-    """Time the full pipeline, cycling through ``images`` (BGR uint8)."""
+    """Time the full pipeline, cycling through ``images`` (BGR uint8).
+
+    ``gflops`` (the network's, per image) and ``peak`` (GFLOP/s) add the achieved
+    throughput and its fraction of the peak to the result.
+    """
 
     def run(i: int) -> dict[str, float]:
         estimator(images[i % len(images)])
@@ -84,7 +153,9 @@ def benchmark_estimator(
         "image_size": list(images[0].shape[:2]),
         "pnp": estimator.postprocessor.pnp.method,
     }
-    return summarize(_time(run, warmup, runs), settings)
+    result = summarize(_time(run, warmup, runs), settings)
+    result.gflops, result.peak_gflops = gflops, peak
+    return result
 
 
 def benchmark_postprocess(
@@ -121,3 +192,91 @@ def benchmark_postprocess(
         "pnp": pnp_method,
     }
     return summarize(timings, settings)
+
+
+#: The peak micro-benchmark: two chained 3x3 convs, 256 -> 256 channels, on 52 x 52.
+PEAK_CHANNELS, PEAK_SIZE, PEAK_LAYERS = 256, 52, 2
+
+
+def _peak_graph(int8: bool) -> tuple[bytes, float]:
+    """The serialised micro-benchmark model and its GFLOPs per run."""
+    try:
+        from onnx import TensorProto, helper, numpy_helper
+    except ImportError:
+        raise Bislim6dError(
+            "measuring the CPU peak needs the onnx package (pip install onnx)"
+        ) from None
+    rng = np.random.default_rng(0)
+    C, S = PEAK_CHANNELS, PEAK_SIZE
+    nodes, weights, x = [], [], "x"
+    for i in range(PEAK_LAYERS):
+        if int8:
+            w = rng.integers(-127, 128, (C, C, 3, 3), dtype=np.int8)
+            weights += [numpy_helper.from_array(np.full(C, 1e-3, np.float32), f"w{i}_scale"),
+                        numpy_helper.from_array(np.zeros(C, np.int8), f"w{i}_zero")]  # fmt: skip
+            inputs = [x, "x_scale", "x_zero", f"w{i}", f"w{i}_scale", f"w{i}_zero"]
+            node = helper.make_node("QLinearConv", [*inputs, "x_scale", "x_zero"], [f"y{i}"])
+        else:
+            w = rng.standard_normal((C, C, 3, 3)).astype(np.float32) * 0.02
+            node = helper.make_node("Conv", [x, f"w{i}"], [f"y{i}"])
+        node.attribute.append(helper.make_attribute("pads", [1, 1, 1, 1]))
+        nodes.append(node)
+        weights.append(numpy_helper.from_array(w, f"w{i}"))
+        x = f"y{i}"
+    if int8:
+        weights += [numpy_helper.from_array(np.array(0.05, np.float32), "x_scale"),
+                    numpy_helper.from_array(np.array(128, np.uint8), "x_zero")]  # fmt: skip
+    dtype = TensorProto.UINT8 if int8 else TensorProto.FLOAT
+    graph = helper.make_graph(
+        nodes,
+        "peak",
+        [helper.make_tensor_value_info("x", dtype, [1, C, S, S])],
+        [helper.make_tensor_value_info(x, dtype, [1, C, S, S])],
+        weights,
+    )
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    return model.SerializeToString(), 2 * C * C * 9 * S * S * PEAK_LAYERS / 1e9
+
+
+def peak_gflops(threads: int | None = None, int8: bool = False, runs: int = 20) -> float:
+    """This CPU's dense-convolution throughput in onnxruntime, GFLOP/s (GOP/s for ``int8``).
+
+    Median over ``runs`` of the micro-benchmark described in the module docstring, with
+    the models' session options (``threads`` intra-op threads, default all cores).
+    """
+    serialised, gflops = _peak_graph(int8)
+    session = ort.InferenceSession(
+        serialised, sess_options=session_options(threads), providers=["CPUExecutionProvider"]
+    )
+    shape = (1, PEAK_CHANNELS, PEAK_SIZE, PEAK_SIZE)
+    rng = np.random.default_rng(0)
+    x = rng.integers(0, 256, shape, np.uint8) if int8 else rng.random(shape, np.float32)
+    seconds = []
+    for i in range(runs + 3):
+        start = time.perf_counter()
+        session.run(None, {"x": x})
+        if i >= 3:  # the first runs warm up
+            seconds.append(time.perf_counter() - start)
+    return gflops / float(np.median(seconds))
+
+
+def machine_info() -> dict:
+    """CPU model, core count, load, library versions and the date, for result headers."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "load_average_1_5_15": None if load is None else [round(v, 2) for v in load],
+        "python": platform.python_version(),
+        "onnxruntime": ort.__version__,
+        "numpy": np.__version__,
+        "opencv": cv2.__version__,
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }

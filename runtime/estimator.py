@@ -13,7 +13,7 @@ from .contract import INPUT_NAME, OUTPUT_NAME
 from .detection import Detection
 from .errors import CameraError, ModelFormatError
 from .image import to_bgr8
-from .letterbox import Letterbox
+from .letterbox import Letterbox, input_tensor
 from .model import load_model
 from .pnp import PnPSolver
 from .postprocess import PostProcessor
@@ -75,10 +75,7 @@ class PoseEstimator:
         """Image (any form ``to_bgr8`` takes) -> input (1, 3, H, W) float32, and its letterbox."""
         bgr = to_bgr8(image)
         letterbox = Letterbox.fit(bgr.shape[:2], self.spec.input_size)
-        canvas = letterbox.apply(bgr, self.spec.pad_value)
-        tensor = canvas[:, :, ::-1].transpose(2, 0, 1)[None].astype(np.float32)
-        tensor *= np.float32(1.0 / 255.0)
-        return tensor, letterbox
+        return input_tensor(letterbox.apply(bgr, self.spec.pad_value)), letterbox
 
     def infer(self, tensor: np.ndarray) -> np.ndarray:
         """Run the network: input (1, 3, H, W) -> raw (N, 19 + C)."""

@@ -77,3 +77,15 @@ class Letterbox:
         top, left = self.offset
         canvas[top : top + new_h, left : left + new_w] = resized
         return canvas
+
+
+def input_tensor(canvas: np.ndarray) -> np.ndarray:
+    """Letterboxed BGR uint8 canvas (H, W, 3) -> network input (1, 3, H, W) float32 RGB in [0, 1].
+
+    BGR -> RGB, HWC -> CHW and / 255 happen in one pass per channel plane, written into
+    the output (no intermediate float copies).
+    """
+    tensor = np.empty((1, 3, *canvas.shape[:2]), np.float32)
+    for channel in range(3):
+        np.multiply(canvas[:, :, 2 - channel], np.float32(1.0 / 255.0), out=tensor[0, channel])
+    return tensor

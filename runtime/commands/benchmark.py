@@ -6,26 +6,18 @@ import json
 from pathlib import Path
 
 import click
-import numpy as np
 
-from ..benchmark import benchmark_estimator, benchmark_postprocess
-from ..errors import Bislim6dError
+from ..benchmark import (
+    benchmark_estimator,
+    benchmark_images,
+    benchmark_postprocess,
+    machine_info,
+    peak_gflops,
+)
 from ..estimator import PoseEstimator
 from ..model import load_model
 from ..pnp import PNP_METHODS
-from ..sources import Source
-from ..synthetic import SYNTHETIC_IMAGE_SIZE, SYNTHETIC_K, synthetic_spec
-
-
-def _images(source: str | None, count: int) -> list[np.ndarray]:
-    """Images of a folder/glob/file, or ``count`` generated noise images (480 x 640)."""
-    if source is None:
-        rng = np.random.default_rng(0)
-        return [rng.integers(0, 256, (*SYNTHETIC_IMAGE_SIZE, 3), np.uint8) for _ in range(count)]
-    images = [item.image for item in Source(source) if item.image is not None]
-    if not images:
-        raise Bislim6dError(f"{source}: no readable images to benchmark on")
-    return images
+from ..synthetic import SYNTHETIC_K, synthetic_spec
 
 
 @click.command()
@@ -55,13 +47,25 @@ def _images(source: str | None, count: int) -> list[np.ndarray]:
     type=click.IntRange(32),
     help="Input size of the generated model when no MODEL is given.",
 )
+@click.option(
+    "--gflops",
+    type=click.FloatRange(min=0.0, min_open=True),
+    help="The network's GFLOPs per image (benchmarks/model_table.md): adds its GFLOP/s.",
+)
+@click.option(
+    "--peak",
+    is_flag=True,
+    help="Also measure this CPU's dense-conv peak (fp32, or INT8 for a quantized model) "
+    "and report the network's fraction of it (needs --gflops and the onnx package).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def benchmark(model, source, runs, warmup, threads, pnp_method, postprocess_only, objects, size,
-              as_json) -> None:  # fmt: skip
+              gflops, peak, as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
-    With --postprocess-only, MODEL is optional: without it a generated 10-class model
-    of --size x --size input is used.
+    Stages: preprocess (letterbox, HWC->CHW, /255), inference (onnxruntime), postprocess
+    (decode + NMS + mapping to image pixels), pnp. With --postprocess-only, MODEL is
+    optional: without it a generated 10-class model of --size x --size input is used.
     """
     if postprocess_only:
         if model is not None:
@@ -77,6 +81,11 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, postprocess_only
         estimator = PoseEstimator(model, threads=threads, pnp=pnp_method)
         if estimator.camera is None:  # any camera will do for timing
             estimator.camera = SYNTHETIC_K
-        images = _images(source, 4)
-        result = benchmark_estimator(estimator, images, warmup, runs)
-    click.echo(json.dumps(result.to_json(), indent=1) if as_json else result.table())
+        images = benchmark_images(source, 4)
+        int8 = "quantization" in estimator.spec.training
+        peak_value = peak_gflops(threads, int8) if peak else None
+        result = benchmark_estimator(estimator, images, warmup, runs, gflops, peak_value)
+    if as_json:
+        click.echo(json.dumps({**result.to_json(), "machine": machine_info()}, indent=1))
+    else:
+        click.echo(result.table())
