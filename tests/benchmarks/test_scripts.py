@@ -1,0 +1,54 @@
+"""The benchmark scripts run end to end on their smallest settings and write well-formed tables."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
+    command = [sys.executable, str(SCRIPTS / name), *args]
+    proc = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc
+
+
+def test_model_table(tmp_path):
+    run_script("model_table.py", "--out", str(tmp_path), "--sizes", "64", "96")
+    record = json.loads((tmp_path / "model_table.json").read_text())
+    rows = {(r["network"], r["size"]): r for r in record["rows"]}
+    assert len(rows) == 15  # 5 networks x 3 sizes
+    nano = rows[("bislim", "n")]
+    assert 0 < nano["gflops"]["64"] < nano["gflops"]["96"]
+    assert rows[("bislim", "s")]["params"] > nano["params"]
+    assert (tmp_path / "model_table.md").read_text().count("\n| ") == 16  # header + 15
+
+
+def test_speed_quick_writes_a_table(tmp_path):
+    images = tmp_path / "images"
+    images.mkdir()
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        cv2.imwrite(str(images / f"{i}.png"), rng.integers(0, 256, (480, 640, 3), np.uint8))
+    out = tmp_path / "out"
+    args = ["--quick", "--out", str(out), "--images", str(images), "--calib", str(images)]
+    run_script("speed.py", *args, "--budget", "0.05", "--shipped", str(tmp_path / "none"))
+    record = json.loads((out / "speed.json").read_text())
+    assert [(r["model"], r["precision"], r["threads"]) for r in record["rows"]] == [
+        ("bislim-n", "fp32", 1),
+        ("bislim-n", "int8", 1),
+    ]
+    for row in record["rows"]:
+        assert row["input"] == [320, 320] and row["runs"] >= 10
+        assert row["network_ms"]["p90"] >= row["network_ms"]["median"] > 0
+        assert 0 < row["peak_fraction"] < 2 and row["fps_8_objects"] > 0
+    assert record["machine"]["cores"] >= 1
+    text = (out / "speed.md").read_text()
+    assert text.count("| bislim-n | untrained | 320x320 |") == 2 and "## Targets" in text
