@@ -41,6 +41,12 @@ def _run_dir(out: str | None, config_out: str, name: str, resume: bool) -> Path:
 @click.option(
     "--max-steps", type=int, help="Stop after this many optimiser steps (for smoke tests)."
 )
+@click.option(
+    "--preview",
+    type=int,
+    metavar="N",
+    help="Only write a grid of N augmented samples with their targets (augment_preview.png).",
+)
 def train(
     config: str,
     overrides: tuple[str, ...],
@@ -48,6 +54,7 @@ def train(
     resume: bool,
     no_val: bool,
     max_steps: int | None,
+    preview: int | None,
 ) -> None:
     """Train a model from a YAML/TOML CONFIG (see configs/)."""
     from .config import load_config
@@ -58,6 +65,9 @@ def train(
         cfg = load_config(config, overrides)
     except (ValueError, OSError) as exc:
         raise click.ClickException(str(exc)) from None
+    if preview:
+        _write_preview(cfg, Path(out) if out else Path(cfg.out) / cfg.name, preview)
+        return
     run_dir = _run_dir(out, cfg.out, cfg.name, resume)
     validator = None if no_val or cfg.data.val is None else make_validator(run_dir)
     try:
@@ -73,6 +83,24 @@ def train(
 
     plot_history(trainer.history, run_dir / "curves.png")
     click.echo(f"done: {run_dir / 'last.pt'}, best {run_dir / 'best.pt'}")
+
+
+def _write_preview(cfg, folder: Path, count: int) -> None:
+    from .data import PoseDataset, load_photos
+    from .preview import write_augmentation_grid
+
+    dataset = PoseDataset(
+        cfg.data.train,
+        cfg.obj_ids,
+        cfg.input_size,
+        cfg.augment,
+        load_photos(cfg.data.occluders),
+        cfg.data.min_visib,
+        cfg.schedule.seed,
+    )
+    path = folder / "augment_preview.png"
+    write_augmentation_grid(dataset, count, path)
+    click.echo(f"wrote {path} ({count} augmented samples with their target boxes)")
 
 
 def _parity_inputs(spec: ModelSpec, calib: str | None, count: int = 4) -> np.ndarray:

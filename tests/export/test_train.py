@@ -1,0 +1,99 @@
+"""Training behaviour: a tiny model overfits a few images and its export recovers their poses;
+an interrupted run resumes exactly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from bislim6d.export.cli import export, train
+from bislim6d.export.config import load_config
+from bislim6d.export.train import Trainer
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.image import read_image
+from bislim6d.runtime.keypoints import box_keypoints, project
+from bislim6d.runtime.metrics import rotation_error_deg
+
+from .cube_dataset import K, SIZE_MM, write_cube_dataset
+
+NO_AUGMENT = [
+    "augment.rotation_deg=0",
+    "augment.scale=[1, 1]",
+    "augment.shift=0",
+    "augment.hsv=[0, 0, 0]",
+    "augment.blur_p=0",
+    "augment.noise_p=0",
+    "augment.occluder_p=0",
+]
+
+
+def _config(root: Path, tmp_path: Path, *extra: str) -> Path:
+    path = tmp_path / "cube.yaml"
+    path.write_text(
+        f"name: cube\nnetwork: bislim\nsize: n\ninput_size: [160, 160]\nobj_ids: [1]\n"
+        f"class_names: [cube]\ndata:\n  train: [{{root: {root}}}]\n"
+    )
+    return path
+
+
+@pytest.fixture(scope="module")
+def cube_root(tmp_path_factory) -> tuple[Path, list]:
+    root = tmp_path_factory.mktemp("cube")
+    return root, write_cube_dataset(root, 4)
+
+
+def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_path) -> None:
+    root, poses = cube_root
+    overrides = (
+        *NO_AUGMENT,
+        "schedule.epochs=1",
+        "schedule.epoch_size=1200",
+        "schedule.batch_size=4",
+        "schedule.lr=0.004",
+        "schedule.warmup_epochs=0.05",
+        "schedule.workers=0",
+        "schedule.threads=1",
+        "schedule.ema_decay=0.9",
+        "schedule.final_lr_fraction=0.02",
+    )
+    args = [str(_config(root, tmp_path)), "--out", str(tmp_path / "run"), "--no-val"]
+    result = CliRunner().invoke(train, args + [a for o in overrides for a in ("--set", o)])
+    assert result.exit_code == 0, result.output
+    result = CliRunner().invoke(export, [str(tmp_path / "run" / "last.pt")])
+    assert result.exit_code == 0, result.output
+    estimator = PoseEstimator(tmp_path / "run" / "cube.onnx", camera=K, conf=0.3)
+    corners = box_keypoints(np.full(3, -SIZE_MM / 2), np.full(3, SIZE_MM))
+    errors_px = []
+    for i, (R, t) in enumerate(poses):
+        detections = estimator(read_image(root / "train" / "000000" / "rgb" / f"{i:06d}.png"))
+        assert detections, f"image {i}: nothing detected"
+        best = detections[0]
+        errors_px.append(np.linalg.norm(best.keypoints - project(corners, R, t, K), axis=1).mean())
+        assert best.pose_ok
+        assert rotation_error_deg(best.R, R) < 10
+        assert np.linalg.norm(best.t - t) < 0.05 * np.linalg.norm(t)
+    assert np.mean(errors_px) < 2.0, errors_px
+
+
+def test_resume_continues_exactly_like_an_uninterrupted_run(cube_root, tmp_path) -> None:
+    root, _ = cube_root
+    overrides = (
+        "schedule.epochs=2",
+        "schedule.epoch_size=4",
+        "schedule.batch_size=2",
+        "schedule.workers=0",
+        "schedule.threads=1",
+        "augment.occluder_p=0",
+    )
+    config = load_config(_config(root, tmp_path), overrides)
+    straight = Trainer(config, tmp_path / "straight").run()
+    interrupted = Trainer(config, tmp_path / "resumed")
+    interrupted.config.schedule.epochs = 1
+    interrupted.run()
+    config.schedule.epochs = 2
+    resumed = Trainer(config, tmp_path / "resumed", resume=True).run()
+    assert resumed[0]["loss"] == straight[0]["loss"]
+    assert resumed[1]["loss"] == pytest.approx(straight[1]["loss"], rel=1e-6)
