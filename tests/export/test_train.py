@@ -17,7 +17,7 @@ from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import box_keypoints, project
 from bislim6d.runtime.metrics import rotation_error_deg
 
-from .cube_dataset import K, SIZE_MM, write_cube_dataset
+from .cube_dataset import SIZE_MM, K, write_cube_dataset
 
 NO_AUGMENT = [
     "augment.rotation_deg=0",
