@@ -25,13 +25,19 @@ DISTRACTOR_LABEL = 255
 COVERAGE_LABELS = 32  # labels 1..32 get a bit in the coverage image
 NEAR_MM, FAR_MM = 10.0, 20000.0
 
-_VERTEX = """
+# Pose of one draw: projection P, rotation R, translation t (mm), per-axis scale S.
+_POSE = """
 #version 330
 uniform mat4 P;
 uniform mat3 R;
 uniform vec3 t;
 uniform vec3 S;
 in vec3 in_pos;
+"""
+
+_VERTEX = (
+    _POSE
+    + """
 in vec3 in_normal;
 in vec3 in_color;
 out vec3 v_cam;
@@ -44,6 +50,7 @@ void main() {
     gl_Position = P * vec4(v_cam, 1.0);
 }
 """
+)
 
 _SHADED = """
 #version 430
@@ -74,15 +81,7 @@ void main() {
 }
 """
 
-_SILHOUETTE_VERTEX = """
-#version 330
-uniform mat4 P;
-uniform mat3 R;
-uniform vec3 t;
-uniform vec3 S;
-in vec3 in_pos;
-void main() { gl_Position = P * vec4(R * (S * in_pos) + t, 1.0); }
-"""
+_SILHOUETTE_VERTEX = _POSE + "void main() { gl_Position = P * vec4(R * (S * in_pos) + t, 1.0); }"
 
 _SILHOUETTE = """
 #version 330

@@ -70,14 +70,17 @@ def test_visib_fract_lone_and_occluded(renderer) -> None:
         "box", np.eye(3), np.array([25.0, 0.0, 350.0]), DISTRACTOR_LABEL, np.full(3, 0.5)
     )
     scene = [placed(target), placed(occluder, 40.0, None)]
-    _, labels, coverage = renderer.render(K_TEST, [target, occluder], LIGHT)
-    (hidden,) = instance_masks(renderer, K_TEST, scene, labels, coverage, CORNERS)
-    assert 0.05 < hidden.info["visib_fract"] < 0.95
-    assert hidden.info["px_count_all"] == alone.info["px_count_all"]
-    assert np.array_equal(hidden.full, alone.full)
-    assert not np.any(hidden.visible & ~hidden.full)
     drawn_alone = renderer.render_silhouette(K_TEST, target, (0, 0, 320, 240))
-    assert np.array_equal(hidden.full, drawn_alone)  # coverage bits == solo render
+    # Occluder drawn first too: its depth must not stop the target's hidden fragments
+    # from reaching the coverage bits (no early depth test).
+    for order in ([target, occluder], [occluder, target]):
+        _, labels, coverage = renderer.render(K_TEST, order, LIGHT)
+        (hidden,) = instance_masks(renderer, K_TEST, scene, labels, coverage, CORNERS)
+        assert 0.05 < hidden.info["visib_fract"] < 0.95
+        assert hidden.info["px_count_all"] == alone.info["px_count_all"]
+        assert np.array_equal(hidden.full, alone.full)
+        assert np.array_equal(hidden.full, drawn_alone)  # coverage bits == solo render
+        assert not np.any(hidden.visible & ~hidden.full)
 
 
 def test_truncated_object_counts_pixels_outside_the_image(any_margin_renderer) -> None:
