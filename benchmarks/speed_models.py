@@ -4,7 +4,10 @@ the shipped models.
 Untrained networks get realistic activations: their batch-norm statistics are estimated
 on real images (``recalibrate_batchnorm``), since with PyTorch's initial weights and
 identity batch norm the activations shrink by ~10x per stage towards zero, which is not
-what a trained network computes and would calibrate INT8 on meaningless ranges. They are
+what a trained network computes and would calibrate INT8 on meaningless ranges. Their
+head weights are then scaled down so that they detect nothing (random heads on unit
+activations would "detect" up to 100 random objects per image and time PnP on garbage);
+post-processing is timed separately on generated outputs with 8 objects. They are
 exported with ``bislim6d.export.onnx_export.export_onnx`` and quantized with
 ``bislim6d.export.quantize.quantize_int8``, exactly as ``bislim6d export`` does.
 """
@@ -114,6 +117,13 @@ def recalibrate_batchnorm(model: nn.Module, images: torch.Tensor, batch: int = 4
     model.eval()
 
 
+def silence_heads(model: PoseNet, factor: float = 1e-3) -> None:
+    """Scale the head convs' weights so that every output stays near its prior (no detections)."""
+    with torch.no_grad():
+        for conv in model.head.convs:
+            conv.weight.mul_(factor)
+
+
 def untrained_model(
     network: str, size: str, input_size: tuple[int, int], calib: Path, cache: Path
 ) -> BenchModel:
@@ -125,6 +135,7 @@ def untrained_model(
     cost = count_flops(model, input_size)
     if not fp32.is_file():
         recalibrate_batchnorm(model, image_tensors(calib, input_size, 16))
+        silence_heads(model)
         export_onnx(model, lmo_spec(input_size, list(model.strides)), fp32)
     if not int8.is_file():
         quantize_int8(fp32, int8, calib, limit=16)
