@@ -21,13 +21,14 @@ augment:
 loss:
   kind: ploss
 schedule:
-  epochs: 50
+  epochs: 27
   epoch_size: 1024
-  batch_size: 16
+  batch_size: 8
   optimizer: adamw
   lr: 0.002
   warmup_epochs: 3
   ema_decay: 0.999
   workers: 1
+  threads: 1                # one core: robust when the machine is shared (see models/README.md)
   val_every: 5
 out: runs/train
