@@ -51,6 +51,8 @@ def markdown(rows: list[dict], input_sizes: list[int], num_classes: int) -> str:
         "GFLOPs: convolutions of one image, 2 FLOPs per multiply-add, biases included;",
         "batch norm (folded at export), activations, element-wise adds/fusions, pooling,",
         "upsampling, concat and shuffles are not counted (`export/nn/flops.py`).",
+        "mfpn's vertical residuals are parameter-free adds, so it counts as csp-bifpn;",
+        "yolo6d m is the original Darknet-19 width (n and s scale it by 1/3 and 2/3).",
         "Reproduce: `python benchmarks/model_table.py`.",
         "",
         f"| network | size | params (M) | {head} |",
