@@ -86,7 +86,16 @@ def export_onnx(model: PoseNet, spec: ModelSpec, path: Path) -> None:
             dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
         )
     proto = onnx.load_from_string(buffer.getvalue())
+    _declare_output_shape(proto, spec)
     write_onnx(proto, spec, path)
+
+
+def _declare_output_shape(proto: onnx.ModelProto, spec: ModelSpec) -> None:
+    """State ``raw``'s static shape (batch, N, 19 + C); the tracer leaves N and 19 + C symbolic."""
+    dims = proto.graph.output[0].type.tensor_type.shape.dim
+    dims[0].dim_param = "batch"
+    dims[1].dim_value = spec.num_predictors
+    dims[2].dim_value = spec.num_channels
 
 
 def write_onnx(proto: onnx.ModelProto, spec: ModelSpec, path: Path) -> None:

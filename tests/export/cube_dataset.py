@@ -8,6 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bislim6d.export.synth.geometry import random_rotation
 from bislim6d.runtime.keypoints import box_keypoints, project
 
 SIZE_MM = 60.0
@@ -22,18 +23,6 @@ FACES = [
     ((0, 2, 6, 4), (220, 40, 220)),
     ((1, 3, 7, 5), (220, 220, 40)),
 ]
-
-
-def _rotation(rng: np.random.Generator) -> np.ndarray:
-    q = rng.normal(size=4)
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def draw_cube(R: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -72,7 +61,7 @@ def write_cube_dataset(
     (root / "models" / "models_info.json").write_text(json.dumps(info))
     poses, gt, cams = [], {}, {}
     for i in range(n_images):
-        R = _rotation(rng)
+        R = random_rotation(rng)
         t = np.array([rng.uniform(-40, 40), rng.uniform(-40, 40), rng.uniform(330, 420)])
         cv2.imwrite(str(scene / "rgb" / f"{i:06d}.png"), draw_cube(R, t))
         gt[str(i)] = [{"cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(), "obj_id": 1}]
