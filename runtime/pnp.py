@@ -74,8 +74,8 @@ class PnPSolver:
             return Pose()
         R = cv2.Rodrigues(rvec)[0]
         t = tvec.reshape(3)
-        in_front = np.all((obj @ R.T + t)[:, 2] > 0)
-        if not (in_front and np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
+        in_front = ((obj @ R.T + t)[:, 2] > 0).all()  # array methods: ~1 us, np.all(): ~3 us
+        if not (in_front and np.isfinite(R).all() and np.isfinite(t).all()):
             return Pose()
         return Pose(R, t, True)
 
@@ -96,7 +96,8 @@ def _usable(obj: np.ndarray, img: np.ndarray) -> bool:
     """Enough finite, non-collapsed correspondences for a pose."""
     if len(obj) < 4 or len(obj) != len(img):
         return False
-    if not (np.all(np.isfinite(obj)) and np.all(np.isfinite(img))):
+    if not (np.isfinite(obj).all() and np.isfinite(img).all()):
         return False
-    spread = img.reshape(-1, 2).max(axis=0) - img.reshape(-1, 2).min(axis=0)
-    return bool(np.all(spread >= MIN_KEYPOINT_SPREAD_PX))
+    points = img.reshape(-1, 2)
+    spread = points.max(axis=0) - points.min(axis=0)
+    return bool((spread >= MIN_KEYPOINT_SPREAD_PX).all())
