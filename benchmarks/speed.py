@@ -122,6 +122,7 @@ def row(model: BenchModel, precision: str, threads: int, result, post8: dict) ->
         "fps_pipeline": result.fps,
         "fps_8_objects": 1e3 / (pre + net + post8["ms"]),
         "post_share_8_objects": post8["ms"] / (pre + net + post8["ms"]),
+        "post_share_pipeline": post / stages["total"]["median"],
         "achieved_gflops_per_s": result.achieved_gflops,
         "peak_gflops_per_s": result.peak_gflops,
         "peak_fraction": result.peak_fraction,

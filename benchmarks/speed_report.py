@@ -81,6 +81,15 @@ def targets(rows: list[dict]) -> list[str]:
             f"{worst['input'][1]}x{worst['input'][0]} {worst['precision']} {worst['threads']}t), "
             f"{len(over)} of {len(rows)} rows above {verdict(not over)}"
         )
+    trained = [r for r in rows if r["weights"] != "untrained"]
+    if trained:
+        worst = max(trained, key=lambda r: r["post_share_pipeline"])
+        lines.append(
+            f"- the same for the shipped model's own detections on the images (decode + NMS + "
+            f"PnP {worst['postprocess_ms_pipeline']:.2f} ms): worst "
+            f"{worst['post_share_pipeline']:.1%} ({worst['weights']} {worst['precision']} "
+            f"{worst['threads']}t) {verdict(worst['post_share_pipeline'] <= TARGET_POST_SHARE)}"
+        )
     return lines
 
 
