@@ -5,7 +5,7 @@
 PYTHON ?= python3
 RUNTIME_VENV := .venv-runtime
 FULL_VENV := .venv
-DEMO_MODEL := models/bislim6d_lmo_n416.onnx
+DEMO_MODEL := models/bislim6d_lmo_n.onnx
 
 .PHONY: demo test lint runtime-env full-env clean
 
@@ -23,7 +23,7 @@ full-env: $(FULL_VENV)/bin/python
 	$(FULL_VENV)/bin/pip install -q -e ".[train,test]"
 
 demo: runtime-env
-	$(RUNTIME_VENV)/bin/bislim6d predict $(DEMO_MODEL) examples/images --camera examples/camera.json
+	$(RUNTIME_VENV)/bin/bislim6d predict $(DEMO_MODEL) examples/lmo_synth/test/000000/rgb
 
 lint: full-env
 	$(FULL_VENV)/bin/ruff check .

@@ -13,7 +13,7 @@ from bislim6d.runtime.keypoints import box_keypoints, project
 
 SIZE_MM = 60.0
 IMAGE_HW = (160, 160)
-K = np.array([[160.0, 0, 80.0], [0, 160.0, 80.0], [0, 0, 1.0]])
+K = np.array([[300.0, 0, 80.0], [0, 300.0, 80.0], [0, 0, 1.0]])
 # Cube faces as corner indices into box_keypoints(...)[1:], with a colour each (BGR).
 FACES = [
     ((0, 1, 3, 2), (40, 40, 220)),
@@ -62,7 +62,7 @@ def write_cube_dataset(
     poses, gt, cams = [], {}, {}
     for i in range(n_images):
         R = random_rotation(rng)
-        t = np.array([rng.uniform(-40, 40), rng.uniform(-40, 40), rng.uniform(330, 420)])
+        t = np.array([rng.uniform(-25, 25), rng.uniform(-25, 25), rng.uniform(330, 420)])
         cv2.imwrite(str(scene / "rgb" / f"{i:06d}.png"), draw_cube(R, t))
         gt[str(i)] = [{"cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(), "obj_id": 1}]
         cams[str(i)] = {"cam_K": K.ravel().tolist(), "depth_scale": 1.0}

@@ -66,16 +66,21 @@ def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_
     assert result.exit_code == 0, result.output
     estimator = PoseEstimator(tmp_path / "run" / "cube.onnx", camera=K, conf=0.3)
     corners = box_keypoints(np.full(3, -SIZE_MM / 2), np.full(3, SIZE_MM))
-    errors_px = []
-    for i, (R, t) in enumerate(poses):
-        detections = estimator(read_image(root / "train" / "000000" / "rgb" / f"{i:06d}.png"))
-        assert detections, f"image {i}: nothing detected"
-        best = detections[0]
-        errors_px.append(np.linalg.norm(best.keypoints - project(corners, R, t, K), axis=1).mean())
-        assert best.pose_ok
-        assert rotation_error_deg(best.R, R) < 10
-        assert np.linalg.norm(best.t - t) < 0.05 * np.linalg.norm(t)
+    found = [
+        estimator(read_image(root / "train" / "000000" / "rgb" / f"{i:06d}.png"))
+        for i in range(len(poses))
+    ]
+    assert all(found), "an image with nothing detected"
+    best = [detections[0] for detections in found]
+    errors_px = [
+        np.linalg.norm(d.keypoints - project(corners, R, t, K), axis=1).mean()
+        for d, (R, t) in zip(best, poses, strict=True)
+    ]
     assert np.mean(errors_px) < 2.0, errors_px
+    for d, (R, t) in zip(best, poses, strict=True):
+        assert d.pose_ok
+        assert rotation_error_deg(d.R, R) < 5
+        assert np.linalg.norm(d.t - t) < 0.05 * np.linalg.norm(t)
 
 
 def test_resume_continues_exactly_like_an_uninterrupted_run(cube_root, tmp_path) -> None:
