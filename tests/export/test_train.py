@@ -50,7 +50,7 @@ def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_
     overrides = (
         *NO_AUGMENT,
         "schedule.epochs=1",
-        "schedule.epoch_size=1200",
+        "schedule.epoch_size=2400",
         "schedule.batch_size=4",
         "schedule.lr=0.004",
         "schedule.warmup_epochs=0.05",
