@@ -23,7 +23,7 @@ full-env: $(FULL_VENV)/bin/python
 	$(FULL_VENV)/bin/pip install -q -e ".[train,test]"
 
 demo: runtime-env
-	$(RUNTIME_VENV)/bin/bislim6d predict $(DEMO_MODEL) examples/lmo_synth/test/000000/rgb
+	$(RUNTIME_VENV)/bin/bislim6d predict $(DEMO_MODEL) examples/lmo_synth/test/000000/rgb --verbose
 
 lint: full-env
 	$(FULL_VENV)/bin/ruff check .

@@ -6,10 +6,12 @@ import time
 from pathlib import Path
 
 import click
+import cv2
 import numpy as np
 from tqdm import tqdm
 
 from ..camera import ImageCameras, load_camera
+from ..detection import Detection
 from ..draw import draw_detections
 from ..errors import CameraError
 from ..estimator import PoseEstimator
@@ -59,9 +61,12 @@ def _output_name(item: SourceItem) -> Path:
     show_default=True,
     help="Write annotated images (or video).",
 )
+@click.option(
+    "--verbose", "-v", is_flag=True, help="Print every detection's pose (t mm, rotation vector)."
+)
 @model_options
-def predict(model, source, camera, recursive, out, exist_ok, save_images, conf, iou, threads,
-            pnp_method, refine, max_det) -> None:  # fmt: skip
+def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose, conf, iou,
+            threads, pnp_method, refine, max_det) -> None:  # fmt: skip
     """Estimate poses in SOURCE: an image, a folder, a quoted glob or a video.
 
     Writes annotated images, one JSON per image and a BOP results CSV
@@ -77,7 +82,7 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, conf, 
             f"{model}: no camera intrinsics for {source}: the model has no default camera and "
             "the images are not in a BOP layout with scene_camera.json; pass --camera FILE"
         )
-    run = _Run(estimator, prepare_output_dir(out, exist_ok), save_images)
+    run = _Run(estimator, prepare_output_dir(out, exist_ok), save_images, verbose)
     if inputs.is_video:
         run.video = VideoOutput(run.out_dir / f"{Path(source).stem}.mp4", inputs.frame_rate())
     for index, item in enumerate(tqdm(inputs, total=len(inputs), unit="img", desc="predict")):
@@ -88,11 +93,30 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, conf, 
     run.finish()
 
 
+def pose_lines(name: str, detections: list[Detection]) -> list[str]:
+    """One readable line per detection: name, score, t (mm) and rotation vector (deg)."""
+    lines = []
+    for d in detections:
+        if not d.pose_ok:
+            lines.append(f"{name}  {d.name} (obj {d.obj_id})  score {d.score:.2f}  no pose")
+            continue
+        rotvec = np.degrees(cv2.Rodrigues(np.asarray(d.R, np.float64))[0].ravel())
+        t = ", ".join(f"{v:.1f}" for v in d.t)
+        r = ", ".join(f"{v:.1f}" for v in rotvec)
+        lines.append(
+            f"{name}  {d.name} (obj {d.obj_id})  score {d.score:.2f}  t [{t}] mm  rot [{r}] deg"
+        )
+    return lines
+
+
 class _Run:
     """State of one predict run: outputs written so far, timings, failures."""
 
-    def __init__(self, estimator: PoseEstimator, out_dir: Path, save_images: bool) -> None:
+    def __init__(
+        self, estimator: PoseEstimator, out_dir: Path, save_images: bool, verbose: bool
+    ) -> None:
         self.estimator, self.out_dir, self.save_images = estimator, out_dir, save_images
+        self.verbose = verbose
         spans = np.ptp(estimator.spec.keypoints_3d[:, 1:], axis=1)  # (C, 3) box edge lengths
         self.axis_lengths = 0.5 * spans.min(axis=1)
         self.video: VideoOutput | None = None
@@ -112,6 +136,9 @@ class _Run:
         else:
             scene_id, im_id = 0, item.frame_index
             name = Path(f"{item.path.stem}_{item.frame_index:06d}.png")
+        if self.verbose:
+            for line in pose_lines(item.name, detections):
+                tqdm.write(line)
         self.rows += bop_csv_rows(scene_id, im_id, detections, seconds)
         self.timings.append(self.estimator.last_timings)
         self.detections += len(detections)

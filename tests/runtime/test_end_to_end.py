@@ -113,6 +113,18 @@ def test_generated_poses_score_100_percent(generated):
     assert_scores_perfect(report, 4 * len(frames))
 
 
+def test_predict_verbose_prints_the_recovered_translations(generated, tmp_path):
+    root, _, frames, models = generated
+    image = root / "bop" / "test" / "000001" / "rgb" / "000000.png"
+    args = ["predict", str(models[0]), str(image), "--out", str(tmp_path / "v"), "--verbose"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    pose_lines = [line for line in result.output.splitlines() if " mm  rot [" in line]
+    assert len(pose_lines) == 4
+    for _, _, t in frames[0][2]:
+        assert any(f"t [{t[0]:.1f}, {t[1]:.1f}, {t[2]:.1f}] mm" in line for line in pose_lines)
+
+
 def test_generated_poses_through_predict_and_eval_commands(generated, tmp_path):
     root, spec, frames, models = generated
     runner = CliRunner()
