@@ -1,9 +1,11 @@
 """Every shipped model still does what its model card says.
 
-* On the committed example images (synthetic LM-O scenes rendered by ``bislim6d synth``,
-  poses known): the share of visible instances whose pose is right (mean projection
-  error of the 9 box keypoints at most 5 px) must not drop below the measured value
-  minus a margin.
+* On the committed example images (synthetic LM-O scenes rendered by ``bislim6d synth``
+  with procedural backgrounds, poses known): the share of visible instances that are
+  detected with the right class and their projected centroid within 10 px must not drop
+  below the measured value minus a margin. (Out of its training domain the shipped nano
+  localises objects but its box corners are 20-45 px off, so a pose-level criterion
+  would read 0 and could not catch a regression; models/README.md says so.)
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
   ADD(-S) (0.1 d) must not regress by more than a small margin below the model card.
 """
@@ -26,12 +28,15 @@ EXAMPLES = REPO / "examples" / "lmo_synth" / "test" / "000000"
 MODELS = sorted((REPO / "models").glob("*.onnx"))
 MIN_VISIB = 0.5
 
+CENTROID_PX = 10.0
+
 # Measured figures (models/README.md) and the regression margins below them.
-EXAMPLE_RATE = {"bislim6d_lmo_n": 0.0, "bislim6d_lmo_n_int8": 0.0}
-VAL_FIRST_FRAMES = 10
+EXAMPLE_RATE = {"bislim6d_lmo_n": 0.5, "bislim6d_lmo_n_int8": 0.5625}  # of 16 instances
+EXAMPLE_MARGIN = 0.1
+VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {
-    "bislim6d_lmo_n": {"proj_5px": 0.0, "add_s_01d": 0.0},
-    "bislim6d_lmo_n_int8": {"proj_5px": 0.0, "add_s_01d": 0.0},
+    "bislim6d_lmo_n": {"proj_5px": 0.235, "add_s_01d": 0.269},
+    "bislim6d_lmo_n_int8": {"proj_5px": 0.262, "add_s_01d": 0.269},
 }
 MARGIN = 0.05
 
@@ -40,7 +45,7 @@ def test_a_model_is_shipped() -> None:
     assert {p.stem for p in MODELS} >= set(EXAMPLE_RATE), "models/ lacks a shipped model"
 
 
-def _example_pose_rate(estimator: PoseEstimator) -> float:
+def _example_localisation_rate(estimator: PoseEstimator) -> float:
     keypoints_3d = dict(zip(estimator.spec.obj_ids, estimator.spec.keypoints_3d, strict=True))
     hits = []
     for frame in read_scene(EXAMPLES):
@@ -48,22 +53,20 @@ def _example_pose_rate(estimator: PoseEstimator) -> float:
         for gt in frame.gt:
             if gt.visib_fract is not None and gt.visib_fract < MIN_VISIB:
                 continue
-            truth = project(keypoints_3d[gt.obj_id], gt.R, gt.t, frame.K)
+            centroid = project(keypoints_3d[gt.obj_id][:1], gt.R, gt.t, frame.K)[0]
             errors = [
-                np.linalg.norm(
-                    project(keypoints_3d[d.obj_id], d.R, d.t, frame.K) - truth, axis=1
-                ).mean()
+                np.linalg.norm(d.keypoints[0] - centroid)
                 for d in detections
-                if d.obj_id == gt.obj_id and d.pose_ok
+                if d.obj_id == gt.obj_id
             ]
-            hits.append(bool(errors) and min(errors) <= 5.0)
+            hits.append(bool(errors) and min(errors) <= CENTROID_PX)
     return float(np.mean(hits))
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
-def test_poses_on_the_example_images(model: Path) -> None:
-    rate = _example_pose_rate(PoseEstimator(model))
-    assert rate >= EXAMPLE_RATE[model.stem] - MARGIN, rate
+def test_objects_located_on_the_example_images(model: Path) -> None:
+    rate = _example_localisation_rate(PoseEstimator(model))
+    assert rate >= EXAMPLE_RATE[model.stem] - EXAMPLE_MARGIN, rate
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
