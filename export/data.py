@@ -16,7 +16,7 @@ import torch
 from torch.utils.data import Dataset
 
 from bislim6d.runtime.bop import BopDataset, Frame, ObjectModel
-from bislim6d.runtime.errors import ImageReadError
+from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import project
 
 from .augment import (
@@ -47,20 +47,6 @@ class DataSource:
     weight: float = 1.0
 
 
-def read_bgr(path: Path) -> np.ndarray:
-    """Read an image as BGR uint8 (grey and 16-bit converted); ImageReadError if unreadable."""
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        raise ImageReadError(f"{path}: cannot be decoded as an image")
-    if image.dtype == np.uint16:
-        image = (image >> 8).astype(np.uint8)
-    if image.ndim == 2:
-        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-    elif image.shape[2] == 4:
-        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
-    return image
-
-
 def load_photos(folder: str | None, max_side: int = 640) -> list[np.ndarray]:
     """Photos to cut occluders from, downscaled so the longer side is at most max_side."""
     if not folder:
@@ -68,7 +54,7 @@ def load_photos(folder: str | None, max_side: int = 640) -> list[np.ndarray]:
     photos = []
     for path in sorted(Path(folder).iterdir()):
         if path.suffix.lower() in PHOTO_SUFFIXES:
-            image = read_bgr(path)
+            image = read_image(path)
             scale = min(1.0, max_side / max(image.shape[:2]))
             photos.append(cv2.resize(image, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA))
     return photos
@@ -131,7 +117,7 @@ class PoseDataset(Dataset):
         rng = None
         if self.augment is not None:
             rng = np.random.default_rng([self.seed, self.epoch, index])
-        image = read_bgr(frame.rgb_path)
+        image = read_image(frame.rgb_path)
         warp = sample_warp(rng, frame.K, image.shape[:2], self.input_size, self.augment)
         image = apply_warp(image, warp, self.input_size, PAD_VALUE)
         keypoints, classes = self._targets(frame, warp.rotation, warp.K)
