@@ -109,7 +109,7 @@ def _parity_inputs(spec: ModelSpec, calib: str | None, count: int = 4) -> np.nda
     if calib is None:
         return np.random.default_rng(0).random((count, 3, H, W), dtype=np.float32)
     from bislim6d.runtime.image import read_image
-    from bislim6d.runtime.letterbox import Letterbox
+    from bislim6d.runtime.letterbox import Letterbox, input_tensor
 
     from .quantize import calibration_images
 
@@ -117,8 +117,8 @@ def _parity_inputs(spec: ModelSpec, calib: str | None, count: int = 4) -> np.nda
     for path in calibration_images(Path(calib), count):
         image = read_image(path)
         canvas = Letterbox.fit(image.shape[:2], spec.input_size).apply(image, spec.pad_value)
-        tensors.append(canvas[:, :, ::-1].transpose(2, 0, 1).astype(np.float32) / 255.0)
-    return np.stack(tensors)
+        tensors.append(input_tensor(canvas))
+    return np.concatenate(tensors)
 
 
 @click.command()

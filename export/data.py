@@ -16,6 +16,7 @@ import torch
 from torch.utils.data import Dataset
 
 from bislim6d.runtime.bop import BopDataset, Frame, ObjectModel
+from bislim6d.runtime.contract import DEFAULT_PAD_VALUE
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import project
 
@@ -28,7 +29,6 @@ from .augment import (
     sample_warp,
 )
 
-PAD_VALUE = 114
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
@@ -119,7 +119,7 @@ class PoseDataset(Dataset):
             rng = np.random.default_rng([self.seed, self.epoch, index])
         image = read_image(frame.rgb_path)
         warp = sample_warp(rng, frame.K, image.shape[:2], self.input_size, self.augment)
-        image = apply_warp(image, warp, self.input_size, PAD_VALUE)
+        image = apply_warp(image, warp, self.input_size, DEFAULT_PAD_VALUE)
         keypoints, classes = self._targets(frame, warp.rotation, warp.K)
         if rng is not None:
             image = self._photometric(image, keypoints, rng)

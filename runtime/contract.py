@@ -36,6 +36,7 @@ FORMAT_VERSION = 1
 INPUT_NAME = "images"
 OUTPUT_NAME = "raw"
 NUM_BOX_CHANNELS = 2 * NUM_KEYPOINTS + 1  # 18 keypoint coordinates + confidence
+DEFAULT_PAD_VALUE = 114  # letterbox border, grey
 
 _REQUIRED = (
     "bislim6d_format", "class_names", "obj_ids", "keypoints_3d", "diameters", "symmetric",
@@ -70,7 +71,7 @@ class ModelSpec:
     input_size: tuple[int, int]
     strides: list[int]
     anchors: list[list[tuple[float, float]]] | None = None
-    pad_value: int = 114
+    pad_value: int = DEFAULT_PAD_VALUE
     camera_matrix: np.ndarray | None = None
     training: dict = field(default_factory=dict)
     keypoint_order: str = KEYPOINT_ORDER

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .contract import DEFAULT_PAD_VALUE
+
 
 @dataclass(frozen=True)
 class Letterbox:
@@ -63,7 +65,7 @@ class Letterbox:
         points = np.asarray(points, np.float64)
         return (points - self.offset_xy + 0.5) / self.scale_xy - 0.5
 
-    def apply(self, image: np.ndarray, pad_value: int = 114) -> np.ndarray:
+    def apply(self, image: np.ndarray, pad_value: int = DEFAULT_PAD_VALUE) -> np.ndarray:
         """Letterbox an (h, w, 3) uint8 image into an (H, W, 3) uint8 canvas."""
         if image.shape[:2] != self.image_size:
             raise ValueError(f"image is {image.shape[:2]}, letterbox made for {self.image_size}")
