@@ -7,14 +7,16 @@ import json
 import os
 from pathlib import Path
 
+from bislim6d.runtime.results import write_text_atomic
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("BISLIM6D_SHARED", REPO / ".." / "shared")).resolve()
 RESULTS = REPO / "benchmarks" / "results"
 
 
-def write_results(name: str, data: dict, markdown_lines: list[str]) -> None:
-    """Write RESULTS/name.json (data) and RESULTS/name.md (the lines), and print the lines."""
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"{name}.json").write_text(json.dumps(data, indent=1))
-    (RESULTS / f"{name}.md").write_text("\n".join(markdown_lines) + "\n")
+def write_results(name: str, data: dict, markdown_lines: list[str], out: Path = RESULTS) -> None:
+    """Write out/name.json (data) and out/name.md (the lines) atomically; print the lines."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / f"{name}.json", json.dumps(data, indent=1))
+    write_text_atomic(out / f"{name}.md", "\n".join(markdown_lines) + "\n")
     print("\n".join(markdown_lines))

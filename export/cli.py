@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import click
@@ -121,6 +122,19 @@ def _parity_inputs(spec: ModelSpec, calib: str | None, count: int = 4) -> np.nda
     return np.concatenate(tensors)
 
 
+def _parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
+    """'480x640' -> (480, 640); both sides positive multiples of 32 (the coarsest stride)."""
+    if value is None:
+        return None
+    try:
+        H, W = (int(side) for side in value.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"{value!r}: expected HxW, e.g. 480x640") from None
+    if min(H, W) <= 0 or H % 32 or W % 32:
+        raise click.BadParameter(f"{value!r}: H and W must be positive multiples of 32")
+    return H, W
+
+
 @click.command()
 @click.argument("checkpoint", type=click.Path(exists=True, dir_okay=False))
 @click.option(
@@ -137,6 +151,11 @@ def _parity_inputs(spec: ModelSpec, calib: str | None, count: int = 4) -> np.nda
 )
 @click.option("--calib-count", default=64, show_default=True, help="Calibration images to use.")
 @click.option("--raw-weights", is_flag=True, help="Export the raw weights instead of the EMA.")
+@click.option(
+    "--input-size",
+    callback=_parse_input_size,
+    help="Network input HxW, e.g. 480x640 (multiples of 32) [default: the training size].",
+)
 @click.option("--force", is_flag=True, help="Overwrite existing output files.")
 def export(
     checkpoint: str,
@@ -145,6 +164,7 @@ def export(
     calib: str | None,
     calib_count: int,
     raw_weights: bool,
+    input_size: tuple[int, int] | None,
     force: bool,
 ) -> None:
     """Export a training CHECKPOINT to a bislim6d ONNX model, with a parity check."""
@@ -181,7 +201,10 @@ def export(
         "data": [s.root for s in config.data.train],
         "checkpoint": Path(checkpoint).name,
         "weights": "raw" if raw_weights else "ema",
+        "input_size": list(config.input_size),
     }
+    if input_size is not None:
+        config = dataclasses.replace(config, input_size=input_size)
     spec = model_spec(config, objects, model.strides, default_camera(config), training)
     export_onnx(model, spec, fp32)
     images = _parity_inputs(spec, calib)

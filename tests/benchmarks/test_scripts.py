@@ -52,3 +52,16 @@ def test_speed_quick_writes_a_table(tmp_path):
     assert record["machine"]["cores"] >= 1
     text = (out / "speed.md").read_text()
     assert text.count("| bislim-n | untrained | 320x320 |") == 2 and "## Targets" in text
+
+
+def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_n.onnx"
+    args = ["--lmo", str(lmo_dir), "--frames", "3", "--out", str(tmp_path)]
+    run_script("error_breakdown.py", str(model), *args)
+    record = json.loads((tmp_path / "error_breakdown.json").read_text())
+    per_object, overall = record["per_object"], record["all"]
+    assert overall["n"] == sum(s["n"] for s in per_object.values()) > 0
+    for summary in [overall, *per_object.values()]:
+        assert 0.5 < summary["depth_ratio_median"] < 2
+        assert all(0 <= summary[k] <= 100 for k in ("add", "add_true_depth", "add_true_rotation"))
+    assert (tmp_path / "error_breakdown.md").read_text().count("\n| ") == len(per_object) + 2

@@ -16,6 +16,7 @@ from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import box_keypoints, project
 from bislim6d.runtime.metrics import rotation_error_deg
+from bislim6d.runtime.model import load_model
 
 from .cube_dataset import SIZE_MM, K, write_cube_dataset
 
@@ -102,3 +103,24 @@ def test_resume_continues_exactly_like_an_uninterrupted_run(cube_root, tmp_path)
     resumed = Trainer(config, tmp_path / "resumed", resume=True).run()
     assert resumed[0]["loss"] == straight[0]["loss"]
     assert resumed[1]["loss"] == pytest.approx(straight[1]["loss"], rel=1e-6)
+
+
+def test_export_at_another_input_size_runs_at_that_size(cube_root, tmp_path) -> None:
+    root, _ = cube_root
+    overrides = ("schedule.epochs=1", "schedule.epoch_size=2", "schedule.batch_size=2")
+    overrides += ("schedule.workers=0", "schedule.threads=1")
+    args = [str(_config(root, tmp_path)), "--out", str(tmp_path / "run"), "--no-val"]
+    result = CliRunner().invoke(train, args + [a for o in overrides for a in ("--set", o)])
+    assert result.exit_code == 0, result.output
+    checkpoint = str(tmp_path / "run" / "last.pt")
+    out = tmp_path / "wide.onnx"
+    result = CliRunner().invoke(export, [checkpoint, "--out", str(out), "--input-size", "192x256"])
+    assert result.exit_code == 0, result.output
+    _, spec = load_model(out)
+    assert spec.input_size == (192, 256)
+    assert spec.training["input_size"] == [160, 160]
+    image = read_image(root / "train" / "000000" / "rgb" / "000000.png")
+    PoseEstimator(out, camera=K, conf=0.0)(image)  # runs at 192x256 without a shape error
+    result = CliRunner().invoke(export, [checkpoint, "--out", str(out), "--input-size", "200x256"])
+    assert result.exit_code == 2
+    assert "multiples of 32" in result.output
