@@ -74,12 +74,15 @@ class InstanceResult:
 
 @dataclass
 class Summary:
-    """Aggregate over a set of instances: rates in [0, 1], mean errors over posed instances."""
+    """Aggregate over a set of instances: rates in [0, 1], median errors over posed instances.
+
+    Medians, not means: a few wrong-object or flipped poses would dominate a mean.
+    """
 
     instances: int
     recall: float
     rates: dict[str, float]
-    mean_errors: dict[str, float]
+    median_errors: dict[str, float]
 
     @classmethod
     def of(cls, results: list[InstanceResult]) -> Summary:
@@ -89,7 +92,7 @@ class Summary:
             n,
             sum(r.detected for r in results) / n if n else 0.0,
             {c: (sum(r.correct[c] for r in results) / n if n else 0.0) for c in CRITERIA},
-            {e: (float(np.mean([p[e] for p in posed])) if posed else float("nan")) for e in ERRORS},
+            {e: (float(np.median([p[e] for p in posed])) if posed else float("nan")) for e in ERRORS},
         )
 
 
@@ -138,18 +141,20 @@ class EvaluationReport:
         }
 
     def table(self) -> str:
-        """A plain-text table: one row per object, then the mean over objects (percent)."""
+        """A plain-text table: one row per object (rates in percent, then median errors), then
+        the mean over objects of the rates."""
         header = f"{'object':<14}{'n':>5}{'recall':>8}{'2D5px':>8}{'ADD(-S)':>9}{'5cm5deg':>9}"
         header += f"{'proj px':>9}{'ADD mm':>9}{'rot deg':>9}{'t mm':>8}"
         lines = [header]
         for obj, s in self.per_object.items():
             rates = _columns([100 * s.rates[c] for c in CRITERIA], (8, 9, 9))
-            errs = _columns([s.mean_errors[e] for e in ERRORS], (9, 9, 9, 8))
+            errs = _columns([s.median_errors[e] for e in ERRORS], (9, 9, 9, 8))
             name = self.names.get(obj, str(obj))[:13]
             lines.append(f"{name:<14}{s.instances:>5}{100 * s.recall:>8.1f}{rates}{errs}")
         m = self.mean
         rates = _columns([100 * m[c] for c in CRITERIA], (8, 9, 9))
         lines.append(f"{'mean':<14}{self.pooled.instances:>5}{100 * m['recall']:>8.1f}{rates}")
+        lines.append("(proj px, ADD mm, rot deg, t mm: medians over the instances with a pose)")
         return "\n".join(lines)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.detection import Detection
-from bislim6d.runtime.evaluation import evaluate, read_targets
+from bislim6d.runtime.evaluation import InstanceResult, Summary, evaluate, read_targets
 from bislim6d.runtime.keypoints import project
 
 from .bop_fixture import write_bop_dataset
@@ -73,3 +73,17 @@ def test_a_far_away_detection_still_matches_but_fails(tmp_path):
     dets = [detection(spec, 1, I3, np.array([0.0, 0, 3000]), 0.9)]
     result = [r for r in evaluate(dataset, lambda f: dets).instances if r.obj_id == 11][0]
     assert result.detected and not any(result.correct.values())
+
+
+def test_summary_errors_are_medians_over_posed_instances():
+    def result(trans_mm: float | None) -> InstanceResult:
+        errors = (
+            None if trans_mm is None else dict.fromkeys(["proj_px", "add_s_mm", "rot_deg"], 0.0)
+        )
+        if errors is not None:
+            errors["trans_mm"] = trans_mm
+        return InstanceResult(1, 0, 10, 0, detected=True, errors=errors)
+
+    summary = Summary.of([result(1.0), result(2.0), result(100.0), result(None)])
+    assert summary.median_errors["trans_mm"] == 2.0  # one outlier does not move it
+    assert summary.recall == 1.0
