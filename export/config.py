@@ -68,6 +68,8 @@ class TrainConfig:
     loss: LossConfig = field(default_factory=LossConfig)
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     out: str = "runs/train"
+    #: a bislim6d ONNX model of the same network to start from (fine-tuning), else None
+    init: str | None = None
 
     def network_config(self) -> NetworkConfig:
         num_anchors = 1 if self.anchors is None else len(self.anchors[0])
@@ -150,6 +152,7 @@ def load_config(path: str | Path | None, overrides: tuple[str, ...] = ()) -> Tra
         source.root = _resolve(source.root, base)
         source.split_file = _resolve(source.split_file, base)
     config.data.occluders = _resolve(config.data.occluders, base)
+    config.init = _resolve(config.init, base)
     if not config.obj_ids:
         raise ValueError(f"{path}: obj_ids (the classes' BOP object ids) must be given")
     if config.class_names and len(config.class_names) != len(config.obj_ids):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import itertools
 import math
 import os
 import time
@@ -25,6 +26,7 @@ from .data import PoseDataset, collate, load_photos
 from .decode import predictor_grid
 from .loss import PoseLoss
 from .nn.model import PoseNet
+from .onnx_import import load_onnx_weights, recalibrate_batchnorm
 from .targets import assign_targets
 
 #: Validation hook: (EMA model, config, epoch) -> metrics (higher "score" is better).
@@ -110,8 +112,6 @@ class Trainer:
         torch.manual_seed(s.seed)
         self.device = _device(s.device)
         self.model = PoseNet(config.network_config()).to(self.device)
-        self.ema = ModelEMA(self.model, s.ema_decay)
-        self.optimizer = _optimizer(self.model, config)
         self.dataset = PoseDataset(
             config.data.train,
             config.obj_ids,
@@ -126,9 +126,19 @@ class Trainer:
         )
         self.loss = PoseLoss(config.loss, self.grid, config.input_size)
         self.steps_per_epoch = max(1, s.epoch_size // s.batch_size)
+        if config.init and not resume:
+            self._initialise(config.init)
+        self.ema = ModelEMA(self.model, s.ema_decay)
+        self.optimizer = _optimizer(self.model, config)
         self.epoch, self.best_score, self.history = 0, -math.inf, []
         if resume:
             self._restore(load_checkpoint(self.out_dir / "last.pt"))
+
+    def _initialise(self, path: str, batches: int = 4) -> None:
+        """Start from an exported model's weights, BatchNorms fitted to ``batches`` batches."""
+        load_onnx_weights(self.model, path)
+        images = torch.cat([b[0] for b in itertools.islice(self._loader(0), batches)])
+        recalibrate_batchnorm(self.model, images.to(self.device))
 
     def _restore(self, state: dict) -> None:
         self.model.load_state_dict(state["model"])

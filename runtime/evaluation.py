@@ -92,7 +92,10 @@ class Summary:
             n,
             sum(r.detected for r in results) / n if n else 0.0,
             {c: (sum(r.correct[c] for r in results) / n if n else 0.0) for c in CRITERIA},
-            {e: (float(np.median([p[e] for p in posed])) if posed else float("nan")) for e in ERRORS},
+            {
+                e: (float(np.median([p[e] for p in posed])) if posed else float("nan"))
+                for e in ERRORS
+            },
         )
 
 
