@@ -60,7 +60,7 @@ def _load_conv(
     module = _module_name(node.name)
     weight, bias = (weights.get(name) for name in (list(node.input) + [""])[1:3])
     if weight is None or f"{module}.weight" not in state:
-        return set()  # a conv whose initializers keep their torch names (the heads)
+        return set()  # not a conv of this network: its tensors stay unloaded (an error)
     _assign(state, f"{module}.weight", weight, path)
     names = {f"{module}.weight"}
     bn = module.rsplit(".", 1)[0] + ".bn"
