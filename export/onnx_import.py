@@ -17,6 +17,7 @@ import torch
 from onnx import numpy_helper
 from torch import nn
 
+from .nn.blocks import BN_EPS
 from .nn.model import PoseNet
 
 
@@ -40,8 +41,8 @@ def load_onnx_weights(model: PoseNet, path: str | Path) -> None:
     for node in proto.graph.node:
         if node.op_type == "Conv":
             loaded |= _load_conv(node, weights, state, path)
-    for name, value in weights.items():
-        if name in state:
+    for name, value in weights.items():  # tensors the exporter kept under their torch names
+        if name in state and name not in loaded:
             _assign(state, name, value, path)
             loaded.add(name)
     missing = [n for n in state if n not in loaded and not n.endswith("num_batches_tracked")]
@@ -58,18 +59,18 @@ def _load_conv(
 ) -> set[str]:
     """Load one Conv node (``/a/b/conv/Conv`` -> module ``a.b.conv``); the names it set."""
     module = _module_name(node.name)
-    weight, bias = (weights.get(name) for name in (list(node.input) + [""])[1:3])
+    weight = weights.get(node.input[1])
+    bias = weights.get(node.input[2]) if len(node.input) > 2 else None
     if weight is None or f"{module}.weight" not in state:
         return set()  # not a conv of this network: its tensors stay unloaded (an error)
     _assign(state, f"{module}.weight", weight, path)
     names = {f"{module}.weight"}
     bn = module.rsplit(".", 1)[0] + ".bn"
     if bias is not None and f"{bn}.bias" in state:
-        eps = 1e-3  # blocks.Conv's BatchNorm eps: running_var 1 - eps makes it the identity
-        _assign(state, f"{bn}.bias", bias, path)
+        _assign(state, f"{bn}.bias", bias, path)  # BN(x) = x + b': running_var 1 - eps
         state[f"{bn}.weight"].fill_(1.0)
         state[f"{bn}.running_mean"].zero_()
-        state[f"{bn}.running_var"].fill_(1.0 - eps)
+        state[f"{bn}.running_var"].fill_(1.0 - BN_EPS)
         names |= {f"{bn}.{p}" for p in ("weight", "bias", "running_mean", "running_var")}
     return names
 
@@ -83,8 +84,7 @@ def _module_name(node_name: str) -> str:
     scopes = node_name.strip("/").split("/")[:-1]
     parts: list[str] = []
     for scope in scopes:
-        prefix = f"{parts[-1]}." if parts else None
-        parts.append(scope.removeprefix(prefix) if prefix else scope)
+        parts.append(scope.removeprefix(f"{parts[-1]}.") if parts else scope)
     return ".".join(parts)
 
 
@@ -101,11 +101,11 @@ def _assign(state: dict, name: str, value: np.ndarray, path: Path) -> None:
 def recalibrate_batchnorm(model: PoseNet, images: torch.Tensor) -> None:
     """Re-express every BatchNorm around the statistics of ``images`` (B, 3, H, W).
 
-    Eval-mode outputs do not change (exactly); training-mode outputs on batches like
+    Eval-mode outputs do not change (up to rounding); training-mode outputs on batches like
     ``images`` now match them, so training continues from the loaded model instead of
     from a network whose BatchNorms rescale every layer.
     """
-    batchnorms = _batchnorms(model)
+    batchnorms = [m for m in model.modules() if isinstance(m, nn.BatchNorm2d)]
     momenta = [bn.momentum for bn in batchnorms]
     hooks = [bn.register_forward_pre_hook(_match_batch) for bn in batchnorms]
     was_training = model.training
@@ -119,10 +119,6 @@ def recalibrate_batchnorm(model: PoseNet, images: torch.Tensor) -> None:
             bn.momentum = momentum
             hook.remove()
         model.train(was_training)
-
-
-def _batchnorms(model: nn.Module) -> list[nn.BatchNorm2d]:
-    return [m for m in model.modules() if isinstance(m, nn.BatchNorm2d)]
 
 
 def _match_batch(bn: nn.BatchNorm2d, inputs: tuple[torch.Tensor]) -> None:

@@ -14,6 +14,10 @@ def make_divisible(channels: float, divisor: int = 8) -> int:
     return max(divisor, int(-(-channels // divisor) * divisor))
 
 
+#: BatchNorm epsilon of every ``Conv`` block (YOLOv5's).
+BN_EPS = 1e-3
+
+
 class Conv(nn.Module):
     """Conv2d (no bias) -> BatchNorm -> activation (SiLU by default, None for linear)."""
 
@@ -29,7 +33,7 @@ class Conv(nn.Module):
     ) -> None:
         super().__init__()
         self.conv = nn.Conv2d(c1, c2, k, s, k // 2 if p is None else p, groups=g, bias=False)
-        self.bn = nn.BatchNorm2d(c2, eps=1e-3, momentum=0.03)
+        self.bn = nn.BatchNorm2d(c2, eps=BN_EPS, momentum=0.03)
         if act is True:
             act = nn.SiLU(inplace=True)
         self.act = act if isinstance(act, nn.Module) else nn.Identity()
