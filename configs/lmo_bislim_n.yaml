@@ -1,4 +1,5 @@
-# BiSlim-6D nano for the 8 Occluded-LINEMOD objects (the shipped model).
+# BiSlim-6D nano for the 8 Occluded-LINEMOD objects: the base of the shipped model,
+# whose last run (C) fine-tunes at input_size [384, 512] via --set (models/README.md).
 # Data: renders from `bislim6d synth` (see models/README.md) plus the 50 real
 # LM-O train-split images; validation on the real val split (never trained on).
 name: lmo_bislim_n

@@ -4,7 +4,7 @@
   with procedural backgrounds, poses known): the share of visible instances that are
   detected with the right class and their projected centroid within 10 px must not drop
   below the measured value minus a margin. (Out of its training domain the shipped nano
-  localises objects but its keypoints are 17-60 px off, so a pose-level criterion
+  localises objects but its keypoints are 7-44 px off, so a pose-level criterion
   would read 0 and could not catch a regression; models/README.md says so.)
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
   ADD(-S) (0.1 d) must not regress by more than a small margin below the model card.
@@ -35,8 +35,8 @@ EXAMPLE_RATE = {"bislim6d_lmo_n": 0.625, "bislim6d_lmo_n_int8": 0.625}  # of 16 
 EXAMPLE_MARGIN = 0.1
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {
-    "bislim6d_lmo_n": {"proj_5px": 0.394, "add_s_01d": 0.246},
-    "bislim6d_lmo_n_int8": {"proj_5px": 0.368, "add_s_01d": 0.299},
+    "bislim6d_lmo_n": {"proj_5px": 0.451, "add_s_01d": 0.312},
+    "bislim6d_lmo_n_int8": {"proj_5px": 0.469, "add_s_01d": 0.325},
 }
 MARGIN = 0.05
 
