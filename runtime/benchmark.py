@@ -84,6 +84,8 @@ class BenchmarkResult:
         for stage, s in self.stages.items():
             lines.append(f"{stage:<12}{s['median']:>11.3f}{s['p90']:>9.3f}")
         lines.append(f"FPS (1000 / median total): {self.fps:.1f} over {self.runs} runs")
+        if self.settings.get("passes", 1) > 1:
+            lines.append(f"test-time augmentation: {self.settings['passes']} passes per image")
         if self.peak_gflops is not None:
             lines.append(f"peak of this CPU (dense conv): {self.peak_gflops:.0f} GFLOP/s")
         if self.achieved_gflops is not None:
@@ -137,8 +139,9 @@ def benchmark_estimator(
 ) -> BenchmarkResult:
     """Time the full pipeline, cycling through ``images`` (BGR uint8).
 
-    ``gflops`` (the network's, per image) and ``peak`` (GFLOP/s) add the achieved
-    throughput and its fraction of the peak to the result.
+    ``gflops`` (the network's, per pass) and ``peak`` (GFLOP/s) add the achieved
+    throughput and its fraction of the peak to the result; with TTA an image costs one
+    pass per shift.
     """
 
     def run(i: int) -> dict[str, float]:
@@ -152,9 +155,12 @@ def benchmark_estimator(
         "images": len(images),
         "image_size": list(images[0].shape[:2]),
         "pnp": estimator.postprocessor.pnp.method,
+        "passes": len(estimator.shifts),
     }
     result = summarize(_time(run, warmup, runs), settings)
-    result.gflops, result.peak_gflops = gflops, peak
+    passes = len(estimator.shifts)
+    result.gflops = None if gflops is None else gflops * passes
+    result.peak_gflops = peak
     return result
 
 

@@ -75,7 +75,8 @@ class Candidates:
     """Decoded predictions that passed the score threshold.
 
     Attributes:
-        keypoints: (M, 9, 2) float64 px in the letterboxed input.
+        keypoints: (M, 9, 2) float64 px in the letterboxed input (as decoded; the
+            post-processor maps them to original image pixels).
         scores: (M,) float64 class-specific score (confidence x class probability).
         class_ids: (M,) int64 class index into the model's classes.
     """
@@ -86,6 +87,15 @@ class Candidates:
 
     def __len__(self) -> int:
         return len(self.scores)
+
+    @classmethod
+    def concatenate(cls, parts: list[Candidates]) -> Candidates:
+        """All candidates of ``parts`` (keypoints in one pixel frame) as one set."""
+        return cls(
+            np.concatenate([p.keypoints for p in parts]),
+            np.concatenate([p.scores for p in parts]),
+            np.concatenate([p.class_ids for p in parts]),
+        )
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:

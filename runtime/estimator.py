@@ -19,6 +19,10 @@ from .pnp import PnPSolver
 from .postprocess import PostProcessor
 
 STAGES = ("preprocess", "inference", "postprocess", "pnp")
+#: Test-time augmentation: (dx, dy) input px by which each pass shifts the image in its
+#: letterbox. Half a cell of the finest (stride 8) grid along the diagonal, both ways, so
+#: every grid level sees the object at other sub-cell positions.
+TTA_SHIFTS = ((0, 0), (4, 4), (-4, -4))
 
 
 class PoseEstimator:
@@ -34,6 +38,9 @@ class PoseEstimator:
         pnp: PnP method, one of ``pnp.PNP_METHODS``.
         refine: refine each pose with ``solvePnPRefineLM``.
         max_detections: at most this many detections per image.
+        tta: test-time augmentation: run the network on the image shifted by each of
+            ``TTA_SHIFTS`` and fuse all passes' candidates in one NMS (about
+            ``len(TTA_SHIFTS)`` times the preprocess and inference time).
 
     OpenCV's own thread pool is set to one thread (``cv2.setNumThreads(1)``, process-wide)
     so that it does not compete with onnxruntime's threads.
@@ -56,6 +63,7 @@ class PoseEstimator:
         pnp: str = "sqpnp",
         refine: bool = False,
         max_detections: int = 100,
+        tta: bool = False,
     ) -> None:
         cv2.setNumThreads(1)
         self.model_path = Path(model_path)
@@ -69,13 +77,20 @@ class PoseEstimator:
         self.postprocessor = PostProcessor(
             self.spec, conf, iou, PnPSolver(pnp, refine), max_detections
         )
+        self.shifts = TTA_SHIFTS if tta else ((0, 0),)
         self.last_timings: dict[str, float] = {}
 
     def preprocess(self, image: np.ndarray) -> tuple[np.ndarray, Letterbox]:
         """Image (any form ``to_bgr8`` takes) -> input (1, 3, H, W) float32, and its letterbox."""
-        bgr = to_bgr8(image)
-        letterbox = Letterbox.fit(bgr.shape[:2], self.spec.input_size)
-        return input_tensor(letterbox.apply(bgr, self.spec.pad_value)), letterbox
+        return self._inputs(to_bgr8(image), ((0, 0),))[0]
+
+    def _inputs(
+        self, bgr: np.ndarray, shifts: tuple[tuple[int, int], ...]
+    ) -> list[tuple[np.ndarray, Letterbox]]:
+        """(input (1, 3, H, W) float32, letterbox) of a BGR image for each (dx, dy) shift px."""
+        centred = Letterbox.fit(bgr.shape[:2], self.spec.input_size)
+        letterboxes = [centred.shifted(dx, dy) for dx, dy in shifts]
+        return [(input_tensor(lb.apply(bgr, self.spec.pad_value)), lb) for lb in letterboxes]
 
     def infer(self, tensor: np.ndarray) -> np.ndarray:
         """Run the network: input (1, 3, H, W) -> raw (N, 19 + C)."""
@@ -95,7 +110,8 @@ class PoseEstimator:
             image: the image.
             camera: K (3, 3) of this image; default the estimator's camera.
 
-        Sets ``last_timings``: ms for preprocess, inference, postprocess, pnp.
+        Sets ``last_timings``: ms for preprocess, inference (both summed over the TTA
+        passes), postprocess, pnp.
         """
         K = self.camera if camera is None else np.asarray(camera, np.float64)
         if K is None:
@@ -104,11 +120,11 @@ class PoseEstimator:
                 "pass camera=K or a camera JSON"
             )
         start = time.perf_counter()
-        tensor, letterbox = self.preprocess(image)
+        inputs = self._inputs(to_bgr8(image), self.shifts)
         preprocessed = time.perf_counter()
-        raw = self.infer(tensor)
+        passes = [(self.infer(tensor), letterbox) for tensor, letterbox in inputs]
         inferred = time.perf_counter()
-        detections = self.postprocessor(raw, letterbox, K)
+        detections = self.postprocessor.fuse(passes, K)
         self.last_timings = {
             "preprocess": 1e3 * (preprocessed - start),
             "inference": 1e3 * (inferred - preprocessed),

@@ -6,11 +6,13 @@ follow OpenCV's convention (pixel centres at integers) and its resize's half-pix
 alignment, so a point at original pixel ``x`` lands at ``(x + 0.5) sx - 0.5 + pad_x`` with
 ``sx = new_w / w`` (likewise for y), and ``Letterbox.to_original`` inverts this exactly.
 The torch side builds its training targets with the same ``Letterbox.to_input``.
+``Letterbox.shifted`` moves the image inside the canvas (test-time augmentation); what
+then falls outside the canvas is cut.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -43,6 +45,10 @@ class Letterbox:
         new_h, new_w = max(1, round(h * scale)), max(1, round(w * scale))
         return cls((h, w), (H, W), (new_h, new_w), ((H - new_h) // 2, (W - new_w) // 2))
 
+    def shifted(self, dx: int, dy: int) -> Letterbox:
+        """The same letterbox with the image moved by (dx, dy) input px inside the canvas."""
+        return replace(self, offset=(self.offset[0] + int(dy), self.offset[1] + int(dx)))
+
     @property
     def scale_xy(self) -> np.ndarray:
         """(2,) per-axis scale (sx, sy) from original to input pixels."""
@@ -66,7 +72,10 @@ class Letterbox:
         return (points - self.offset_xy + 0.5) / self.scale_xy - 0.5
 
     def apply(self, image: np.ndarray, pad_value: int = DEFAULT_PAD_VALUE) -> np.ndarray:
-        """Letterbox an (h, w, 3) uint8 image into an (H, W, 3) uint8 canvas."""
+        """Letterbox an (h, w, 3) uint8 image into an (H, W, 3) uint8 canvas.
+
+        Parts of the resized image that the offset puts outside the canvas are cut.
+        """
         if image.shape[:2] != self.image_size:
             raise ValueError(f"image is {image.shape[:2]}, letterbox made for {self.image_size}")
         H, W = self.input_size
@@ -76,9 +85,17 @@ class Letterbox:
             resized = image
         else:
             resized = cv2.resize(image, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
-        top, left = self.offset
-        canvas[top : top + new_h, left : left + new_w] = resized
+        rows, src_rows = _overlap(self.offset[0], new_h, H)
+        cols, src_cols = _overlap(self.offset[1], new_w, W)
+        canvas[rows, cols] = resized[src_rows, src_cols]
         return canvas
+
+
+def _overlap(offset: int, length: int, limit: int) -> tuple[slice, slice]:
+    """Canvas and source slices of a span of ``length`` px placed at ``offset`` in [0, limit)."""
+    start = max(offset, 0)
+    stop = max(start, min(offset + length, limit))
+    return slice(start, stop), slice(start - offset, stop - offset)
 
 
 def input_tensor(canvas: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ from ..estimator import PoseEstimator
 from ..model import load_model
 from ..pnp import PNP_METHODS
 from ..synthetic import SYNTHETIC_K, synthetic_spec
+from .options import TTA_OPTION
 
 
 @click.command()
@@ -28,6 +29,7 @@ from ..synthetic import SYNTHETIC_K, synthetic_spec
 @click.option("--threads", type=click.IntRange(1), help="onnxruntime threads [default: all cores].")
 @click.option("--pnp", "pnp_method", type=click.Choice(PNP_METHODS), default="sqpnp",
               show_default=True)  # fmt: skip
+@TTA_OPTION
 @click.option(
     "--postprocess-only",
     is_flag=True,
@@ -59,8 +61,8 @@ from ..synthetic import SYNTHETIC_K, synthetic_spec
     "and report the network's fraction of it (needs --gflops and the onnx package).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
-def benchmark(model, source, runs, warmup, threads, pnp_method, postprocess_only, objects, size,
-              gflops, peak, as_json) -> None:  # fmt: skip
+def benchmark(model, source, runs, warmup, threads, pnp_method, tta, postprocess_only, objects,
+              size, gflops, peak, as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
     Stages: preprocess (letterbox, HWC->CHW, /255), inference (onnxruntime), postprocess
@@ -78,7 +80,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, postprocess_only
     elif model is None:
         raise click.UsageError("MODEL is required unless --postprocess-only is given")
     else:
-        estimator = PoseEstimator(model, threads=threads, pnp=pnp_method)
+        estimator = PoseEstimator(model, threads=threads, pnp=pnp_method, tta=tta)
         if estimator.camera is None:  # any camera will do for timing
             estimator.camera = SYNTHETIC_K
         images = benchmark_images(source, 4)

@@ -35,7 +35,7 @@ from .options import MODEL_ARGUMENT, model_options, split_options, timing_summar
 )
 @model_options
 def evaluate(model, bop_dir, split, split_file, targets, json_path, conf, iou, threads,
-                     pnp_method, refine, max_det) -> None:  # fmt: skip
+                     pnp_method, refine, max_det, tta) -> None:  # fmt: skip
     """Score MODEL on BOP_DIR: 2D projection 5 px, ADD(-S) 0.1 d, 5cm5deg, recall.
 
     Each image is processed with its own camera from scene_camera.json. Metrics use the
@@ -43,7 +43,7 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, conf, iou, t
     """
     dataset = BopDataset(bop_dir, split, split_file)
     target_list = evaluation.read_targets(targets) if targets else None
-    estimator = PoseEstimator(model, None, conf, iou, threads, pnp_method, refine, max_det)
+    estimator = PoseEstimator(model, None, conf, iou, threads, pnp_method, refine, max_det, tta)
     timings, failures = [], []
 
     def detect(frame: Frame) -> list[Detection]:

@@ -10,9 +10,15 @@ import numpy as np
 
 from ..pnp import PNP_METHODS
 
+TTA_OPTION = click.option(
+    "--tta/--no-tta", default=False, show_default=True,
+    help="Test-time augmentation: fuse 3 passes over the image shifted by 0 and +-4 input px "
+    "(about 3x the inference time).",
+)  # fmt: skip
+
 
 def model_options(command: Callable) -> Callable:
-    """--conf, --iou, --threads, --pnp, --refine, --max-det."""
+    """--conf, --iou, --threads, --pnp, --refine, --max-det, --tta."""
     decorators = [
         click.option("--conf", default=0.25, show_default=True, type=click.FloatRange(0, 1),
                      help="Class-specific score threshold."),
@@ -26,6 +32,7 @@ def model_options(command: Callable) -> Callable:
                      help="Refine poses with Levenberg-Marquardt (solvePnPRefineLM)."),
         click.option("--max-det", default=100, show_default=True, type=click.IntRange(1),
                      help="At most this many detections per image."),
+        TTA_OPTION,
     ]  # fmt: skip
     for decorator in reversed(decorators):
         command = decorator(command)

@@ -66,7 +66,7 @@ def _output_name(item: SourceItem) -> Path:
 )
 @model_options
 def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose, conf, iou,
-            threads, pnp_method, refine, max_det) -> None:  # fmt: skip
+            threads, pnp_method, refine, max_det, tta) -> None:  # fmt: skip
     """Estimate poses in SOURCE: an image, a folder, a quoted glob or a video.
 
     Writes annotated images, one JSON per image and a BOP results CSV
@@ -75,7 +75,7 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
     from the model's default camera.
     """
     inputs = Source(source, recursive)
-    estimator = PoseEstimator(model, None, conf, iou, threads, pnp_method, refine, max_det)
+    estimator = PoseEstimator(model, None, conf, iou, threads, pnp_method, refine, max_det, tta)
     cameras = ImageCameras(load_camera(camera) if camera else estimator.camera)
     if not cameras.available_for(inputs.files):
         raise CameraError(

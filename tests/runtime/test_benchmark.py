@@ -46,10 +46,15 @@ def test_input_tensor_is_rgb_chw_over_255():
     np.testing.assert_array_equal(tensor, expected)
 
 
-def test_cli_reports_compute_against_the_peak(tmp_path):
+def quick_benchmark_args(tmp_path) -> list[str]:
+    """``bislim6d benchmark`` of a small constant model, 3 runs on one thread."""
     spec = make_spec(2, input_size=(64, 64))
     model = constant_model(tmp_path / "m.onnx", spec, np.zeros((spec.num_predictors, 21)))
-    args = ["benchmark", str(model), "--runs", "3", "--warmup", "1", "--threads", "1"]
+    return ["benchmark", str(model), "--runs", "3", "--warmup", "1", "--threads", "1"]
+
+
+def test_cli_reports_compute_against_the_peak(tmp_path):
+    args = quick_benchmark_args(tmp_path)
     result = CliRunner().invoke(cli, [*args, "--gflops", "2.5", "--peak", "--json"])
     assert result.exit_code == 0, result.output
     report = json.loads(result.output)
@@ -66,3 +71,12 @@ def test_cli_reports_compute_against_the_peak(tmp_path):
 def test_machine_info_names_cpu_and_versions():
     info = machine_info()
     assert info["cpu"] and info["cores"] >= 1 and info["date"].startswith("20")
+
+
+def test_cli_with_tta_counts_every_pass_of_the_network(tmp_path):
+    args = quick_benchmark_args(tmp_path)
+    result = CliRunner().invoke(cli, [*args, "--gflops", "2.5", "--tta", "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["settings"]["passes"] == 3 and report["compute"]["gflops"] == 7.5
+    assert "3 passes per image" in CliRunner().invoke(cli, [*args, "--tta"]).output

@@ -17,7 +17,7 @@ from click.testing import CliRunner
 from bislim6d.runtime.bop import BopDataset, read_models_info
 from bislim6d.runtime.cli import cli
 from bislim6d.runtime.contract import ModelSpec
-from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.estimator import TTA_SHIFTS, PoseEstimator
 from bislim6d.runtime.evaluation import evaluate
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import project
@@ -105,6 +105,21 @@ def test_generated_poses_recovered_by_pose_estimator(generated):
         assert set(estimator.last_timings) == {"preprocess", "inference", "postprocess", "pnp"}
 
 
+def test_tta_fuses_its_shifted_passes_back_onto_the_poses(generated):
+    # A constant model emits the same input pixels for every pass, so each shifted pass
+    # maps to keypoints displaced by -shift / scale in the image; the shifts sum to zero,
+    # so NMS must fuse the passes into the keypoints of one plain pass.
+    root, spec, frames, models = generated
+    image, _, objects = frames[0]
+    estimator = PoseEstimator(models[0], conf=0.5, tta=True)
+    assert len(estimator.shifts) == len(TTA_SHIFTS) > 1
+    fused = estimator(image)
+    assert_poses_recovered(fused, spec, objects)
+    for det in PoseEstimator(models[0], conf=0.5)(image):
+        gaps = [np.abs(f.keypoints - det.keypoints).max() for f in fused]
+        assert min(gaps) < 1e-6  # the same keypoints as one unshifted pass
+
+
 def test_generated_poses_score_100_percent(generated):
     root, spec, frames, models = generated
     dataset = BopDataset(root / "bop")
@@ -162,6 +177,7 @@ def test_generated_poses_through_predict_and_eval_commands(generated, tmp_path):
             str(split),
             "--json",
             str(report),
+            *(["--tta"] if im_id % 2 else []),  # odd images through test-time augmentation
         ]
         result = runner.invoke(cli, args)
         assert result.exit_code == 0, result.output

@@ -33,3 +33,27 @@ def test_apply_places_pixels_where_to_input_says():
     ys, xs = np.mgrid[: inside.shape[0], : inside.shape[1]]
     found = np.array([(xs * inside).sum(), (ys * inside).sum()]) / inside.sum() + [left, top]
     np.testing.assert_allclose(found, box.to_input(centre), atol=0.02)
+
+
+@pytest.mark.parametrize("shift", [(4, 4), (-4, -4), (7, -3)])
+def test_shifted_letterbox_maps_points_and_pixels_consistently(shift):
+    rng = np.random.default_rng(1)
+    image = rng.integers(0, 256, (480, 640, 3), np.uint8)
+    centred = Letterbox.fit(image.shape[:2], (384, 512))  # scale 0.8, fills the canvas
+    box = centred.shifted(*shift)
+    points = rng.uniform(0, 640, (50, 2))
+    np.testing.assert_allclose(box.to_input(points), centred.to_input(points) + shift, atol=1e-9)
+    np.testing.assert_allclose(box.to_original(box.to_input(points)), points, atol=1e-9)
+    (dx, dy), (H, W) = shift, centred.input_size
+    covered = np.s_[max(dy, 0) : H + min(dy, 0), max(dx, 0) : W + min(dx, 0)]
+    source = np.s_[max(-dy, 0) : H - max(dy, 0), max(-dx, 0) : W - max(dx, 0)]
+    moved = box.apply(image, pad_value=7)
+    np.testing.assert_array_equal(moved[covered], centred.apply(image)[source])
+    moved[covered] = 7
+    assert (moved == 7).all()  # the strip the shift uncovered is padding
+
+
+def test_image_shifted_off_the_canvas_leaves_only_padding():
+    image = np.full((48, 64, 3), 200, np.uint8)
+    canvas = Letterbox.fit(image.shape[:2], (48, 64)).shifted(70, 0).apply(image, pad_value=3)
+    assert (canvas == 3).all()
