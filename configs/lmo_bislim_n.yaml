@@ -1,5 +1,6 @@
 # BiSlim-6D nano for the 8 Occluded-LINEMOD objects: the base of the shipped model,
-# whose last run (C) fine-tunes at input_size [384, 512] via --set (models/README.md).
+# whose runs C and D fine-tune at input_size [384, 512] and [480, 640] via --set
+# (models/README.md).
 # Data: renders from `bislim6d synth` (see models/README.md) plus the 50 real
 # LM-O train-split images; validation on the real val split (never trained on).
 name: lmo_bislim_n

@@ -4,10 +4,11 @@
   with procedural backgrounds, poses known): the share of visible instances that are
   detected with the right class and their projected centroid within 10 px must not drop
   below the measured value minus a margin. (Out of its training domain the shipped nano
-  localises objects but its keypoints are 7.5-44 px off, so a pose-level criterion
+  localises objects but its keypoints were 7.5-44 px off (run C), so a pose-level criterion
   would read 0 and could not catch a regression; models/README.md says so.)
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
-  ADD(-S) (0.1 d) must not regress by more than a small margin below the model card.
+  ADD(-S) (0.1 d), plain and with test-time augmentation, must not regress by more than
+  a small margin below the model card.
 """
 
 from __future__ import annotations
@@ -31,12 +32,14 @@ MIN_VISIB = 0.5
 CENTROID_PX = 10.0
 
 # Measured figures (models/README.md) and the regression margins below them.
-EXAMPLE_RATE = {"bislim6d_lmo_n": 0.625, "bislim6d_lmo_n_int8": 0.625}  # of 16 instances
+EXAMPLE_RATE = {"bislim6d_lmo_n": 0.6875, "bislim6d_lmo_n_int8": 0.6875}  # of 16 instances
 EXAMPLE_MARGIN = 0.1
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
-VAL_RATES = {
-    "bislim6d_lmo_n": {"proj_5px": 0.451, "add_s_01d": 0.312},
-    "bislim6d_lmo_n_int8": {"proj_5px": 0.469, "add_s_01d": 0.325},
+VAL_RATES = {  # (model, tta) -> measured rates
+    ("bislim6d_lmo_n", False): {"proj_5px": 0.601, "add_s_01d": 0.308},
+    ("bislim6d_lmo_n", True): {"proj_5px": 0.604, "add_s_01d": 0.269},
+    ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.576, "add_s_01d": 0.283},
+    ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.576, "add_s_01d": 0.282},
 }
 MARGIN = 0.05
 
@@ -69,14 +72,17 @@ def test_objects_located_on_the_example_images(model: Path) -> None:
     assert rate >= EXAMPLE_RATE[model.stem] - EXAMPLE_MARGIN, rate
 
 
+@pytest.mark.parametrize("tta", [False, True], ids=["plain", "tta"])
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
-def test_accuracy_on_real_val_images_has_not_regressed(model: Path, lmo_dir: Path) -> None:
+def test_accuracy_on_real_val_images_has_not_regressed(
+    model: Path, tta: bool, lmo_dir: Path
+) -> None:
     dataset = BopDataset(lmo_dir, "test", lmo_dir / "splits" / "val.txt")
     targets = read_targets(lmo_dir / "test_targets_bop19.json")
-    estimator = PoseEstimator(model)
+    estimator = PoseEstimator(model, tta=tta)
     frames = [f for f in dataset.frames if (f.scene_id, f.im_id) in targets][:VAL_FIRST_FRAMES]
     report = evaluate(
         dataset, lambda f: estimator(read_image(f.rgb_path), camera=f.K), targets, frames
     )
-    for criterion, expected in VAL_RATES[model.stem].items():
+    for criterion, expected in VAL_RATES[model.stem, tta].items():
         assert report.mean[criterion] >= expected - MARGIN, (criterion, report.mean)
