@@ -148,6 +148,7 @@ def benchmark_estimator(
         estimator(images[i % len(images)])
         return dict(estimator.last_timings)
 
+    passes = len(estimator.shifts)
     settings = {
         "mode": "pipeline",
         "threads": estimator.session.get_session_options().intra_op_num_threads,
@@ -155,10 +156,9 @@ def benchmark_estimator(
         "images": len(images),
         "image_size": list(images[0].shape[:2]),
         "pnp": estimator.postprocessor.pnp.method,
-        "passes": len(estimator.shifts),
+        "passes": passes,
     }
     result = summarize(_time(run, warmup, runs), settings)
-    passes = len(estimator.shifts)
     result.gflops = None if gflops is None else gflops * passes
     result.peak_gflops = peak
     return result

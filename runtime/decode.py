@@ -91,6 +91,8 @@ class Candidates:
     @classmethod
     def concatenate(cls, parts: list[Candidates]) -> Candidates:
         """All candidates of ``parts`` (keypoints in one pixel frame) as one set."""
+        if len(parts) == 1:
+            return parts[0]  # one pass, the usual case: no copy
         return cls(
             np.concatenate([p.keypoints for p in parts]),
             np.concatenate([p.scores for p in parts]),

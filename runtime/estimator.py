@@ -23,6 +23,7 @@ STAGES = ("preprocess", "inference", "postprocess", "pnp")
 #: letterbox. Half a cell of the finest (stride 8) grid along the diagonal, both ways, so
 #: every grid level sees the object at other sub-cell positions.
 TTA_SHIFTS = ((0, 0), (4, 4), (-4, -4))
+NO_SHIFT = ((0, 0),)
 
 
 class PoseEstimator:
@@ -77,12 +78,12 @@ class PoseEstimator:
         self.postprocessor = PostProcessor(
             self.spec, conf, iou, PnPSolver(pnp, refine), max_detections
         )
-        self.shifts = TTA_SHIFTS if tta else ((0, 0),)
+        self.shifts = TTA_SHIFTS if tta else NO_SHIFT
         self.last_timings: dict[str, float] = {}
 
     def preprocess(self, image: np.ndarray) -> tuple[np.ndarray, Letterbox]:
         """Image (any form ``to_bgr8`` takes) -> input (1, 3, H, W) float32, and its letterbox."""
-        return self._inputs(to_bgr8(image), ((0, 0),))[0]
+        return self._inputs(to_bgr8(image), NO_SHIFT)[0]
 
     def _inputs(
         self, bgr: np.ndarray, shifts: tuple[tuple[int, int], ...]

@@ -8,12 +8,14 @@ from pathlib import Path
 import click
 import numpy as np
 
+from ..estimator import TTA_SHIFTS
 from ..pnp import PNP_METHODS
 
 TTA_OPTION = click.option(
     "--tta/--no-tta", default=False, show_default=True,
-    help="Test-time augmentation: fuse 3 passes over the image shifted by 0 and +-4 input px "
-    "(about 3x the inference time).",
+    help=f"Test-time augmentation: fuse {len(TTA_SHIFTS)} passes over the image shifted by "
+    f"{', '.join(map(str, TTA_SHIFTS))} (dx, dy) input px (about {len(TTA_SHIFTS)}x the "
+    "inference time).",
 )  # fmt: skip
 
 
