@@ -4,8 +4,8 @@
   with procedural backgrounds, poses known): the share of visible instances that are
   detected with the right class and their projected centroid within 10 px must not drop
   below the measured value minus a margin. (Out of its training domain the shipped nano
-  localises objects but its keypoints are 5-49 px off, so a pose-level criterion would
-  read 0 and could not catch a regression; models/README.md says so.)
+  localises objects but its keypoints are far off, so a pose-level criterion could not
+  catch a regression; models/README.md says so.)
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
   ADD(-S) (0.1 d), plain and with test-time augmentation, must not regress by more than
   a small margin below the model card.
