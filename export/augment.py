@@ -1,13 +1,16 @@
 """Geometry-consistent augmentation for keypoint training (REFERENCE.md section 4).
 
-The image is warped by one homography that composes an in-plane camera rotation about
-the optical axis, a zoom/shift about the principal point and the letterbox into the
-network input. The pose and intrinsics are updated with it, so the target keypoints are
-the exact projections of the 3D control points into the warped image:
+The image is warped by one homography that composes a rotation of the camera about its
+centre (in-plane about the optical axis, optionally tilted about the x and y axes), a
+zoom/shift about the principal point and the letterbox into the network input. A camera
+rotated about its centre sees every scene point moved by the homography K Rc K^-1, so the
+pose and intrinsics updated with it make the target keypoints the exact projections of
+the 3D control points into the warped image:
 
-    R' = Rz(a) R,   t' = Rz(a) t,   K' = A K,   H = A K Rz(a) K^-1
+    Rc = Rz(a) Rx(b) Ry(c),   R' = Rc R,   t' = Rc t,   K' = A K,   H = A K Rc K^-1
 
-(A: the 2D similarity of zoom, shift and letterbox). Images are never mirrored, which
+(A: the 2D similarity of zoom, shift and letterbox). A tilt shows the real photos' objects
+in new image positions with the perspective they would have there. Images are never mirrored, which
 would change the object's handedness. Photometric changes (HSV, blur, noise) and
 occluders cut from real photos that always overlap an object come after the warp.
 """
@@ -26,7 +29,8 @@ from bislim6d.runtime.letterbox import Letterbox
 class AugmentConfig:
     """Ranges and probabilities of each augmentation (0 disables a term)."""
 
-    rotation_deg: float = 15.0
+    rotation_deg: float = 15.0  # in-plane roll about the optical axis
+    tilt_deg: float = 0.0  # camera rotation about its x and y axes (pan/tilt)
     scale: tuple[float, float] = (0.75, 1.35)
     shift: float = 0.15  # fraction of the image size
     hsv: tuple[float, float, float] = (0.015, 0.6, 0.4)
@@ -37,10 +41,13 @@ class AugmentConfig:
     occluder_size: tuple[float, float] = (0.2, 0.6)  # fraction of the object's box side
 
 
-def rotation_z(angle_rad: float) -> np.ndarray:
-    """(3, 3) rotation about the camera's optical axis."""
+def rotation_about(axis: int, angle_rad: float) -> np.ndarray:
+    """(3, 3) rotation by ``angle_rad`` about camera axis 0 (x), 1 (y) or 2 (z, optical)."""
     c, s = np.cos(angle_rad), np.sin(angle_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    i, j = [k for k in range(3) if k != axis]
+    R = np.eye(3)
+    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+    return R
 
 
 def letterbox_matrix(image_hw: tuple[int, int], input_hw: tuple[int, int]) -> np.ndarray:
@@ -71,7 +78,7 @@ class Warp:
 
     Attributes:
         homography: (3, 3) original image px -> network input px.
-        rotation: (3, 3) Rz applied to the poses.
+        rotation: (3, 3) camera rotation Rc applied to the poses.
         K: (3, 3) intrinsics of the warped image.
     """
 
@@ -91,13 +98,16 @@ def sample_warp(
     letterbox = letterbox_matrix(image_hw, input_hw)
     if rng is None or cfg is None:
         return Warp(letterbox, np.eye(3), letterbox @ K)
-    Rz = rotation_z(np.deg2rad(rng.uniform(-cfg.rotation_deg, cfg.rotation_deg)))
+    Rc = rotation_about(2, np.deg2rad(rng.uniform(-cfg.rotation_deg, cfg.rotation_deg)))
     scale = float(np.exp(rng.uniform(*np.log(cfg.scale))))
     h, w = image_hw
     shift = rng.uniform(-cfg.shift, cfg.shift, size=2) * np.array([w, h])
+    if cfg.tilt_deg > 0:  # drawn last: configs without tilt keep their exact warps
+        tilt_x, tilt_y = np.deg2rad(rng.uniform(-cfg.tilt_deg, cfg.tilt_deg, size=2))
+        Rc = Rc @ rotation_about(0, tilt_x) @ rotation_about(1, tilt_y)
     A = letterbox @ zoom_shift_matrix(K[:2, 2], scale, shift)
     K_new = A @ K
-    return Warp(A @ K @ Rz @ np.linalg.inv(K), Rz, K_new)
+    return Warp(A @ K @ Rc @ np.linalg.inv(K), Rc, K_new)
 
 
 def apply_warp(image: np.ndarray, warp: Warp, input_hw: tuple[int, int], pad: int) -> np.ndarray:

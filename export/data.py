@@ -127,7 +127,7 @@ class PoseDataset(Dataset):
         return tensor.float().div_(255.0), keypoints, classes
 
     def _targets(
-        self, frame: Frame, Rz: np.ndarray, K: np.ndarray
+        self, frame: Frame, camera_rotation: np.ndarray, K: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         kps, classes = [], []
         for gt in frame.gt:
@@ -135,7 +135,7 @@ class PoseDataset(Dataset):
                 continue
             if gt.visib_fract is not None and gt.visib_fract < self.min_visib:
                 continue
-            R, t = Rz @ gt.R, Rz @ gt.t
+            R, t = camera_rotation @ gt.R, camera_rotation @ gt.t
             kps.append(project(self.keypoints_3d[gt.obj_id], R, t, K))
             classes.append(self.class_of[gt.obj_id])
         return np.array(kps, np.float32).reshape(-1, 9, 2), np.array(classes, np.int64)

@@ -23,11 +23,22 @@ def _apply_h(H: np.ndarray, pts: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("seed", range(5))
 def test_warped_projections_equal_projections_of_the_updated_pose(seed: int) -> None:
     rng = np.random.default_rng(seed)
-    warp = sample_warp(rng, K, (480, 640), (320, 416), AugmentConfig(rotation_deg=30))
+    warp = sample_warp(rng, K, (480, 640), (320, 416), AugmentConfig(rotation_deg=30, tilt_deg=10))
     before = project(POINTS, R, T, K)
     after = project(POINTS, warp.rotation @ R, warp.rotation @ T, warp.K)
     np.testing.assert_allclose(_apply_h(warp.homography, before), after, atol=1e-6)
     assert np.allclose(warp.rotation @ warp.rotation.T, np.eye(3))
+
+
+def test_tilt_moves_the_optical_axis_and_zero_tilt_keeps_it() -> None:
+    rolled = sample_warp(np.random.default_rng(1), K, (480, 640), (480, 640), AugmentConfig())
+    tilted = sample_warp(
+        np.random.default_rng(1), K, (480, 640), (480, 640), AugmentConfig(tilt_deg=10)
+    )
+    np.testing.assert_allclose(rolled.rotation[2], [0, 0, 1], atol=1e-12)  # roll only
+    tilt = np.degrees(np.arccos(tilted.rotation[2, 2]))
+    assert 0.1 < tilt <= np.degrees(np.arccos(np.cos(np.radians(10)) ** 2)) + 1e-9
+    np.testing.assert_allclose(tilted.K, rolled.K)  # same zoom and shift draws
 
 
 def test_letterbox_matrix_is_the_runtime_letterbox() -> None:
