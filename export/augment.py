@@ -10,9 +10,10 @@ the 3D control points into the warped image:
     Rc = Rz(a) Rx(b) Ry(c),   R' = Rc R,   t' = Rc t,   K' = A K,   H = A K Rc K^-1
 
 (A: the 2D similarity of zoom, shift and letterbox). A tilt shows the real photos' objects
-in new image positions with the perspective they would have there. Images are never mirrored, which
-would change the object's handedness. Photometric changes (HSV, blur, noise) and
-occluders cut from real photos that always overlap an object come after the warp.
+in new image positions with the perspective they would have there. Images are never
+mirrored, which would change the object's handedness. Photometric changes (HSV, blur,
+noise) and occluders cut from real photos that always overlap an object come after the
+warp.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ class AugmentConfig:
 def rotation_about(axis: int, angle_rad: float) -> np.ndarray:
     """(3, 3) rotation by ``angle_rad`` about camera axis 0 (x), 1 (y) or 2 (z, optical)."""
     c, s = np.cos(angle_rad), np.sin(angle_rad)
-    i, j = [k for k in range(3) if k != axis]
+    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic order keeps every rotation right-handed
     R = np.eye(3)
     R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
     return R

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
-from bislim6d.export.augment import AugmentConfig, apply_warp, letterbox_matrix, sample_warp
+from bislim6d.export.augment import (
+    AugmentConfig,
+    apply_warp,
+    letterbox_matrix,
+    rotation_about,
+    sample_warp,
+)
 from bislim6d.runtime.keypoints import box_keypoints, project
 from bislim6d.runtime.letterbox import Letterbox
 
@@ -28,6 +35,13 @@ def test_warped_projections_equal_projections_of_the_updated_pose(seed: int) -> 
     after = project(POINTS, warp.rotation @ R, warp.rotation @ T, warp.K)
     np.testing.assert_allclose(_apply_h(warp.homography, before), after, atol=1e-6)
     assert np.allclose(warp.rotation @ warp.rotation.T, np.eye(3))
+
+
+@pytest.mark.parametrize("axis", range(3))
+def test_rotation_about_an_axis_is_the_right_handed_rotation(axis: int) -> None:
+    rotation_vector = np.zeros(3)
+    rotation_vector[axis] = 0.3
+    np.testing.assert_allclose(rotation_about(axis, 0.3), cv2.Rodrigues(rotation_vector)[0])
 
 
 def test_tilt_moves_the_optical_axis_and_zero_tilt_keeps_it() -> None:
