@@ -42,3 +42,47 @@ def model_from_checkpoint(state: dict, use_ema: bool = True) -> PoseNet:
     net = PoseNet(checkpoint_config(state).network_config())
     net.load_state_dict(state["ema"] if use_ema else state["model"])
     return net.eval()
+
+
+def average_checkpoints(states: list[dict], names: list[str]) -> dict:
+    """One checkpoint whose weights are the element-wise mean of ``states``' EMA weights.
+
+    Averaging helps only for runs that share one starting point (a model and the runs
+    fine-tuned from it); the networks must agree in kind, size, classes and every tensor's
+    shape. Integer buffers (BatchNorm step counters) come from the first checkpoint. The
+    result holds the first checkpoint's config and epoch and no optimizer state: it can be
+    exported, not resumed.
+
+    Args:
+        states: checkpoints read by ``load_checkpoint``, at least two.
+        names: a name per checkpoint for the error messages (e.g. its path).
+    """
+    if len(states) < 2:
+        raise ValueError("averaging needs at least two checkpoints")
+    first = _network_identity(states[0])
+    for state, name in zip(states[1:], names[1:], strict=True):
+        if _network_identity(state) != first:
+            raise ValueError(f"{name}: a different network or classes than {names[0]}")
+        if state["ema"].keys() != states[0]["ema"].keys() or any(
+            v.shape != states[0]["ema"][k].shape for k, v in state["ema"].items()
+        ):
+            raise ValueError(f"{name}: weights do not match those of {names[0]}")
+    averaged = {
+        key: torch.stack([s["ema"][key] for s in states]).mean(dim=0)
+        if value.is_floating_point()
+        else value.clone()
+        for key, value in states[0]["ema"].items()
+    }
+    return {
+        "config": states[0]["config"],
+        "model": averaged,
+        "ema": averaged,
+        "epoch": states[0]["epoch"],
+        "averaged_from": list(names),
+    }
+
+
+def _network_identity(state: dict) -> tuple:
+    """What two checkpoints must share for their weights to mean the same thing."""
+    config = checkpoint_config(state)
+    return config.network_config(), tuple(config.obj_ids)

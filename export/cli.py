@@ -1,4 +1,4 @@
-"""Torch-side commands: ``bislim6d train`` and ``bislim6d export``."""
+"""Torch-side commands: ``bislim6d train``, ``bislim6d export`` and ``bislim6d average``."""
 
 from __future__ import annotations
 
@@ -223,6 +223,36 @@ def export(
             f"wrote {int8_path}  ({record['quantized_convs']} convs INT8, {kept} kept fp32)  "
             f"INT8 vs fp32: {_fmt(int8_report)}"
         )
+
+
+@click.command()
+@click.argument("checkpoints", nargs=-1, required=True, type=click.Path(dir_okay=False))
+@click.option(
+    "--out",
+    "out_path",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="Where to write the averaged checkpoint (.pt).",
+)
+@click.option("--force", is_flag=True, help="Overwrite an existing output file.")
+def average(checkpoints: tuple[str, ...], out_path: str, force: bool) -> None:
+    """Average the EMA weights of CHECKPOINTS (runs fine-tuned from one model) into one.
+
+    The result is exported like any checkpoint (``bislim6d export OUT``); it keeps the
+    first checkpoint's config and cannot be resumed.
+    """
+    from .checkpoint import average_checkpoints, load_checkpoint, save_checkpoint
+
+    out = Path(out_path)
+    if out.exists() and not force:
+        raise click.ClickException(f"{out} exists: pass --force to overwrite it")
+    try:
+        states = [load_checkpoint(path) for path in checkpoints]
+        averaged = average_checkpoints(states, list(checkpoints))
+    except (ValueError, FileNotFoundError) as exc:
+        raise click.ClickException(str(exc)) from None
+    save_checkpoint(averaged, out)
+    click.echo(f"wrote {out}  (mean of {len(states)} checkpoints' EMA weights)")
 
 
 def _fmt(report: dict) -> str:

@@ -34,6 +34,8 @@ COMMANDS: dict[str, tuple[str, str, str | None, str]] = {
               "Train a BiSlim-6D model (or an ablation variant) from a config."),
     "export": ("bislim6d.export.cli", "export", "train",
                "Export a checkpoint to ONNX (fp32, optionally INT8)."),
+    "average": ("bislim6d.export.cli", "average", "train",
+                "Average the weights of checkpoints fine-tuned from one model."),
 }  # fmt: skip
 
 

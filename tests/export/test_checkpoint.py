@@ -1,0 +1,68 @@
+"""Checkpoint averaging: the mean of the weights, refused for networks that differ."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from click.testing import CliRunner
+
+from bislim6d.export.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
+from bislim6d.export.cli import average
+from bislim6d.export.config import load_config
+from bislim6d.export.nn.model import PoseNet
+
+
+def _checkpoint(tmp_path: Path, name: str, seed: int, obj_ids: str = "[1]") -> Path:
+    config_path = tmp_path / f"{name}.yaml"
+    config_path.write_text(
+        f"name: {name}\nnetwork: bislim\nsize: n\ninput_size: [64, 64]\nobj_ids: {obj_ids}\n"
+        f"data:\n  train: [{{root: {tmp_path}}}]\n"
+    )
+    config = load_config(config_path)
+    torch.manual_seed(seed)
+    net = PoseNet(config.network_config())
+    with torch.no_grad():  # every float tensor distinct, BatchNorm statistics included
+        for tensor in net.state_dict().values():
+            if tensor.is_floating_point():
+                tensor.uniform_(0.5, 1.5)
+    state = {"config": config.to_dict(), "model": net.state_dict(), "ema": net.state_dict()}
+    path = tmp_path / f"{name}.pt"
+    save_checkpoint({**state, "epoch": seed}, path)
+    return path
+
+
+def test_average_writes_the_mean_of_the_weights(tmp_path: Path) -> None:
+    a, b = _checkpoint(tmp_path, "a", 1), _checkpoint(tmp_path, "b", 2)
+    out = tmp_path / "mean.pt"
+    result = CliRunner().invoke(average, [str(a), str(b), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    wa, wb = load_checkpoint(a)["ema"], load_checkpoint(b)["ema"]
+    averaged = load_checkpoint(out)
+    for key, value in averaged["ema"].items():
+        if value.is_floating_point():
+            torch.testing.assert_close(value, (wa[key] + wb[key]) / 2)
+        else:
+            assert torch.equal(value, wa[key])
+    assert not any(torch.equal(wa[k], wb[k]) for k in wa if wa[k].is_floating_point())
+    model_from_checkpoint(averaged)  # loads into the network
+
+
+@pytest.mark.parametrize("obj_ids", ["[2]", "[1, 2]"], ids=["other class", "more classes"])
+def test_average_refuses_networks_that_differ(tmp_path: Path, obj_ids: str) -> None:
+    a, b = _checkpoint(tmp_path, "a", 1), _checkpoint(tmp_path, "b", 2, obj_ids)
+    out = tmp_path / "mean.pt"
+    result = CliRunner().invoke(average, [str(a), str(b), "--out", str(out)])
+    assert result.exit_code != 0
+    assert str(b) in result.output and "different network or classes" in result.output
+    assert not out.exists()
+
+
+def test_average_keeps_an_existing_output_without_force(tmp_path: Path) -> None:
+    a, b = _checkpoint(tmp_path, "a", 1), _checkpoint(tmp_path, "b", 2)
+    out = tmp_path / "mean.pt"
+    out.write_bytes(b"user data")
+    result = CliRunner().invoke(average, [str(a), str(b), "--out", str(out)])
+    assert result.exit_code != 0 and "--force" in result.output
+    assert out.read_bytes() == b"user data"
