@@ -44,11 +44,7 @@ class AugmentConfig:
 
 def rotation_about(axis: int, angle_rad: float) -> np.ndarray:
     """(3, 3) rotation by ``angle_rad`` about camera axis 0 (x), 1 (y) or 2 (z, optical)."""
-    c, s = np.cos(angle_rad), np.sin(angle_rad)
-    i, j = (axis + 1) % 3, (axis + 2) % 3  # cyclic order keeps every rotation right-handed
-    R = np.eye(3)
-    R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
-    return R
+    return cv2.Rodrigues(angle_rad * np.eye(3)[axis])[0]
 
 
 def letterbox_matrix(image_hw: tuple[int, int], input_hw: tuple[int, int]) -> np.ndarray:

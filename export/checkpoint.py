@@ -48,10 +48,10 @@ def average_checkpoints(states: list[dict], names: list[str]) -> dict:
     """One checkpoint whose weights are the element-wise mean of ``states``' EMA weights.
 
     Averaging helps only for runs that share one starting point (a model and the runs
-    fine-tuned from it); the networks must agree in kind, size, classes and every tensor's
-    shape. Integer buffers (BatchNorm step counters) come from the first checkpoint. The
-    result holds the first checkpoint's config and epoch and no optimizer state: it can be
-    exported, not resumed.
+    fine-tuned from it); the networks must agree in kind, size and classes, which fixes
+    every tensor's shape. Integer buffers (BatchNorm step counters) come from the first
+    checkpoint. The result holds the first checkpoint's config and epoch and no optimizer
+    state: it can be exported, not resumed.
 
     Args:
         states: checkpoints read by ``load_checkpoint``, at least two.
@@ -63,10 +63,6 @@ def average_checkpoints(states: list[dict], names: list[str]) -> dict:
     for state, name in zip(states[1:], names[1:], strict=True):
         if _network_identity(state) != first:
             raise ValueError(f"{name}: a different network or classes than {names[0]}")
-        if state["ema"].keys() != states[0]["ema"].keys() or any(
-            v.shape != states[0]["ema"][k].shape for k, v in state["ema"].items()
-        ):
-            raise ValueError(f"{name}: weights do not match those of {names[0]}")
     averaged = {
         key: torch.stack([s["ema"][key] for s in states]).mean(dim=0)
         if value.is_floating_point()
@@ -78,7 +74,6 @@ def average_checkpoints(states: list[dict], names: list[str]) -> dict:
         "model": averaged,
         "ema": averaged,
         "epoch": states[0]["epoch"],
-        "averaged_from": list(names),
     }
 
 
