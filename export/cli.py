@@ -234,13 +234,22 @@ def export(
     type=click.Path(dir_okay=False),
     help="Where to write the averaged checkpoint (.pt).",
 )
+@click.option(
+    "--bn-batches",
+    type=click.IntRange(min=0),
+    default=0,
+    show_default=True,
+    help="Re-estimate the average's BatchNorm statistics on this many training batches "
+    "(the first checkpoint's data, which must be on disk); 0 averages them too.",
+)
 @click.option("--force", is_flag=True, help="Overwrite an existing output file.")
-def average(checkpoints: tuple[str, ...], out_path: str, force: bool) -> None:
+def average(checkpoints: tuple[str, ...], out_path: str, bn_batches: int, force: bool) -> None:
     """Average the EMA weights of CHECKPOINTS (runs fine-tuned from one model) into one.
 
     The result is exported like any checkpoint (``bislim6d export OUT``); it keeps the
     first checkpoint's config and cannot be resumed.
     """
+    from .batchnorm import reestimate_checkpoint_batchnorm
     from .checkpoint import average_checkpoints, load_checkpoint, save_checkpoint
 
     out = Path(out_path)
@@ -249,10 +258,13 @@ def average(checkpoints: tuple[str, ...], out_path: str, force: bool) -> None:
     try:
         states = [load_checkpoint(path) for path in checkpoints]
         averaged = average_checkpoints(states, list(checkpoints))
-    except (ValueError, FileNotFoundError) as exc:
+        if bn_batches:
+            averaged = reestimate_checkpoint_batchnorm(averaged, bn_batches)
+    except (ValueError, FileNotFoundError, Bislim6dError) as exc:
         raise click.ClickException(str(exc)) from None
     save_checkpoint(averaged, out)
-    click.echo(f"wrote {out}  (mean of {len(states)} checkpoints' EMA weights)")
+    statistics = f"; BatchNorm statistics from {bn_batches} batches" if bn_batches else ""
+    click.echo(f"wrote {out}  (mean of {len(states)} checkpoints' EMA weights{statistics})")
 
 
 def _fmt(report: dict) -> str:

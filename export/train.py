@@ -89,6 +89,38 @@ def _optimizer(model: PoseNet, config: TrainConfig) -> torch.optim.Optimizer:
     raise ValueError(f"unknown optimizer {s.optimizer!r} (adamw or sgd)")
 
 
+def training_dataset(config: TrainConfig) -> PoseDataset:
+    """The augmented training frames of ``config`` (its sources, occluders and seed)."""
+    return PoseDataset(
+        config.data.train,
+        config.obj_ids,
+        config.input_size,
+        config.augment,
+        load_photos(config.data.occluders),
+        config.data.min_visib,
+        config.schedule.seed,
+    )
+
+
+def training_loader(
+    dataset: PoseDataset, config: TrainConfig, epoch: int, samples: int
+) -> DataLoader:
+    """Batches of epoch ``epoch``: ``samples`` frames drawn by the source weights, seeded."""
+    s = config.schedule
+    dataset.epoch = epoch
+    generator = torch.Generator().manual_seed(s.seed * 100_003 + epoch)
+    sampler = WeightedRandomSampler(dataset.mixing_weights(), samples, generator=generator)
+    return DataLoader(
+        dataset,
+        s.batch_size,
+        sampler=sampler,
+        num_workers=s.workers,
+        collate_fn=collate,
+        drop_last=True,
+        persistent_workers=False,
+    )
+
+
 class Trainer:
     """Trains one model; ``run()`` goes until ``schedule.epochs`` or ``max_steps``.
 
@@ -112,15 +144,7 @@ class Trainer:
         torch.manual_seed(s.seed)
         self.device = _device(s.device)
         self.model = PoseNet(config.network_config()).to(self.device)
-        self.dataset = PoseDataset(
-            config.data.train,
-            config.obj_ids,
-            config.input_size,
-            config.augment,
-            load_photos(config.data.occluders),
-            config.data.min_visib,
-            s.seed,
-        )
+        self.dataset = training_dataset(config)
         self.grid = predictor_grid(
             config.input_size, self.model.strides, self.model.head.num_anchors, config.anchors
         )
@@ -151,19 +175,8 @@ class Trainer:
 
     def _loader(self, epoch: int) -> DataLoader:
         s = self.config.schedule
-        self.dataset.epoch = epoch
-        generator = torch.Generator().manual_seed(s.seed * 100_003 + epoch)
-        sampler = WeightedRandomSampler(
-            self.dataset.mixing_weights(), self.steps_per_epoch * s.batch_size, generator=generator
-        )
-        return DataLoader(
-            self.dataset,
-            s.batch_size,
-            sampler=sampler,
-            num_workers=s.workers,
-            collate_fn=collate,
-            drop_last=True,
-            persistent_workers=False,
+        return training_loader(
+            self.dataset, self.config, epoch, self.steps_per_epoch * s.batch_size
         )
 
     def train_step(self, images: torch.Tensor, keypoints: list, classes: list, step: int) -> dict:

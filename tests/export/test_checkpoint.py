@@ -66,3 +66,12 @@ def test_average_keeps_an_existing_output_without_force(tmp_path: Path) -> None:
     result = CliRunner().invoke(average, [str(a), str(b), "--out", str(out)])
     assert result.exit_code != 0 and "--force" in result.output
     assert out.read_bytes() == b"user data"
+
+
+def test_average_with_batchnorm_statistics_needs_the_training_data(tmp_path: Path) -> None:
+    a, b = _checkpoint(tmp_path, "a", 1), _checkpoint(tmp_path, "b", 2)
+    out = tmp_path / "mean.pt"
+    args = [str(a), str(b), "--out", str(out), "--bn-batches", "2"]
+    result = CliRunner().invoke(average, args)
+    assert result.exit_code != 0 and str(tmp_path) in result.output, result.output
+    assert "Traceback" not in result.output and not out.exists()
