@@ -32,14 +32,14 @@ MIN_VISIB = 0.5
 CENTROID_PX = 10.0
 
 # Measured figures (models/README.md) and the regression margins below them.
-EXAMPLE_RATE = {"bislim6d_lmo_n": 0.8125, "bislim6d_lmo_n_int8": 0.8125}  # of 16 instances
+EXAMPLE_RATE = {"bislim6d_lmo_n": 0.8125, "bislim6d_lmo_n_int8": 0.875}  # of 16 instances
 EXAMPLE_MARGIN = 0.1
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {  # (model, tta) -> measured rates
-    ("bislim6d_lmo_n", False): {"proj_5px": 0.655, "add_s_01d": 0.337},
-    ("bislim6d_lmo_n", True): {"proj_5px": 0.630, "add_s_01d": 0.314},
-    ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.630, "add_s_01d": 0.328},
-    ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.630, "add_s_01d": 0.287},
+    ("bislim6d_lmo_n", False): {"proj_5px": 0.630, "add_s_01d": 0.343},
+    ("bislim6d_lmo_n", True): {"proj_5px": 0.643, "add_s_01d": 0.321},
+    ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.655, "add_s_01d": 0.343},
+    ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.643, "add_s_01d": 0.332},
 }
 MARGIN = 0.05
 
