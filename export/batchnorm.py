@@ -7,7 +7,6 @@ averaged model's BatchNorm means and variances are measured again on training da
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Iterable
 
 import torch
@@ -52,7 +51,7 @@ def reestimate_checkpoint_batchnorm(state: dict, batch_count: int) -> dict:
     model = model_from_checkpoint(state)
     samples = batch_count * config.schedule.batch_size
     loader = training_loader(training_dataset(config), config, 0, samples)
-    images = (batch[0] for batch in itertools.islice(loader, batch_count))
+    images = (batch[0] for batch in loader)  # batch_count batches: drop_last, exact samples
     reestimate_batchnorm(model, tqdm(images, total=batch_count, desc="BatchNorm statistics"))
     weights = model.state_dict()
     return {**state, "model": weights, "ema": weights}
