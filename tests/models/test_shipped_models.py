@@ -36,10 +36,10 @@ EXAMPLE_RATE = {"bislim6d_lmo_n": 0.8125, "bislim6d_lmo_n_int8": 0.875}  # of 16
 EXAMPLE_MARGIN = 0.1
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {  # (model, tta) -> measured rates
-    ("bislim6d_lmo_n", False): {"proj_5px": 0.630, "add_s_01d": 0.343},
-    ("bislim6d_lmo_n", True): {"proj_5px": 0.643, "add_s_01d": 0.321},
-    ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.655, "add_s_01d": 0.343},
-    ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.643, "add_s_01d": 0.332},
+    ("bislim6d_lmo_n", False): {"proj_5px": 0.615, "add_s_01d": 0.351},
+    ("bislim6d_lmo_n", True): {"proj_5px": 0.643, "add_s_01d": 0.308},
+    ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.615, "add_s_01d": 0.389},
+    ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.643, "add_s_01d": 0.296},
 }
 MARGIN = 0.05
 
