@@ -105,7 +105,10 @@ def training_dataset(config: TrainConfig) -> PoseDataset:
 def training_loader(
     dataset: PoseDataset, config: TrainConfig, epoch: int, samples: int
 ) -> DataLoader:
-    """Batches of epoch ``epoch``: ``samples`` frames drawn by the source weights, seeded."""
+    """Batches of epoch ``epoch``: ``samples`` frames drawn by the source weights, seeded.
+
+    Sets ``dataset.epoch`` so that its augmentation draws are those of that epoch.
+    """
     s = config.schedule
     dataset.epoch = epoch
     generator = torch.Generator().manual_seed(s.seed * 100_003 + epoch)
