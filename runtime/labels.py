@@ -1,4 +1,5 @@
-"""YOLO6D's LINEMOD label format (REFERENCE.md section 4).
+"""YOLO6D's LINEMOD label format (Tekin et al., "Real-Time Seamless Single Shot 6D Object
+Pose Prediction", CVPR 2018, and its released LINEMOD labels).
 
 One line per object: ``class x0 y0 x1 y1 ... x8 y8 x_range y_range`` where (xk, yk) are the
 9 projected keypoints (order in ``keypoints.py``) divided by the image width and height and
@@ -15,6 +16,7 @@ import numpy as np
 
 from .errors import DatasetError
 from .keypoints import NUM_KEYPOINTS
+from .results import write_text_atomic
 
 _VALUES_PER_LINE = 1 + 2 * NUM_KEYPOINTS + 2
 
@@ -46,11 +48,9 @@ def format_labels(labels: list[Label], image_size: tuple[int, int]) -> str:
 
 
 def write_labels(path: str | Path, labels: list[Label], image_size: tuple[int, int]) -> None:
-    """Write a label file atomically (tmp file, then rename)."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(format_labels(labels, image_size))
-    tmp.replace(path)
+    """Write a label file atomically (``results.write_text_atomic``: OutputWriteError on
+    failure, no temporary file left)."""
+    write_text_atomic(Path(path), format_labels(labels, image_size))
 
 
 def read_labels(path: str | Path, image_size: tuple[int, int]) -> list[Label]:

@@ -1,86 +1,115 @@
-"""Writing ``predict``'s outputs: run folders, per-image JSON, BOP results CSV, images, video.
+"""Writing a run's files: atomic writes, the BOP results CSV, per-image JSON, video.
 
-Every file is written atomically (to a temporary name in the same folder, then renamed).
+Every file is written atomically: to a short hidden temporary name in the same folder
+(``.XXXXXXXX.partial``), then renamed; the temporary file is removed on any failure or
+interruption. ``results_bop.csv`` grows while the run goes: each image's rows are
+appended and flushed to ``results_bop.csv.partial``, which is renamed when the run ends
+(normally, on failure or on a signal), so an interrupted run keeps every finished image.
+Any OS error while writing becomes one ``OutputWriteError`` naming the file.
 """
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
+import os
+import secrets
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from .detection import Detection
+from .display import shown
 from .errors import Bislim6dError
 
 BOP_CSV_HEADER = "scene_id,im_id,obj_id,score,R,t,time"
+#: Suffix of the file a run appends its BOP results to until the run ends.
+IN_PROGRESS_SUFFIX = ".partial"
 
 
-class OutputExistsError(Bislim6dError):
-    """An output folder that already holds files."""
+class OutputWriteError(Bislim6dError):
+    """An output file or folder that could not be written (read-only, disk full, ...)."""
 
 
-def next_run_dir(project: Path, name: str = "exp") -> Path:
-    """``project/name``, or ``name2``, ``name3``, ... : the first that is absent or empty."""
-    for n in range(1, 100000):
-        candidate = project / (name if n == 1 else f"{name}{n}")
-        if not candidate.exists() or (candidate.is_dir() and not any(candidate.iterdir())):
-            return candidate
-    raise OutputExistsError(f"{project}: no free run folder name")
+def write_error(path: Path, exc: OSError) -> OutputWriteError:
+    """The one-line error for an OS error while writing ``path``."""
+    return OutputWriteError(f"{shown(path)}: cannot write ({exc.strerror or exc})")
 
 
-def prepare_output_dir(
-    out: Path | None, exist_ok: bool, project: Path = Path("runs/predict")
-) -> Path:
-    """Create the output folder: ``out``, or the next free run folder under ``project``.
-
-    An ``out`` that already holds files is refused unless ``exist_ok``.
-    """
-    folder = next_run_dir(project) if out is None else Path(out)
-    if folder.exists() and not folder.is_dir():
-        raise OutputExistsError(f"{folder}: exists and is not a folder")
-    if folder.is_dir() and any(folder.iterdir()) and not exist_ok:
-        raise OutputExistsError(
-            f"{folder}: output folder is not empty; choose another --out or pass --exist-ok"
-        )
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
+def make_folder(folder: Path) -> None:
+    """``mkdir -p``; OutputWriteError naming the folder when it cannot be made."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise write_error(folder, exc) from None
 
 
-def _temporary(path: Path) -> Path:
-    return path.with_name(f".{path.stem}.partial{path.suffix}")
+def _temporary(path: Path, suffix: str = "") -> tuple[int, Path]:
+    """A new file beside ``path`` under a short hidden name: (descriptor, its path)."""
+    make_folder(path.parent)
+    for _ in range(100):
+        tmp = path.with_name(f".{secrets.token_hex(4)}{IN_PROGRESS_SUFFIX}{suffix}")
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise write_error(path, exc) from None
+    raise OutputWriteError(f"{shown(path)}: no free temporary name beside it")
+
+
+def _remove(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(path)
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write a file atomically (temporary name, then rename); OutputWriteError on failure."""
+    fd, tmp = _temporary(path)
+    try:
+        with os.fdopen(fd, "wb") as file:
+            file.write(data)
+        os.replace(tmp, path)
+    except OSError as exc:
+        _remove(tmp)
+        raise write_error(path, exc) from None
+    except BaseException:
+        _remove(tmp)
+        raise
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    """Write a text file atomically."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temporary(path)
-    tmp.write_text(text)
-    tmp.replace(path)
+    """Write a UTF-8 text file atomically."""
+    write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def write_image_atomic(path: Path, image: np.ndarray) -> None:
     """Encode by the file's suffix and write atomically."""
-    ok, data = cv2.imencode(path.suffix or ".png", image)
+    try:
+        ok, data = cv2.imencode(path.suffix or ".png", image)
+    except cv2.error:
+        ok = False
     if not ok:
-        raise Bislim6dError(f"{path}: could not encode the image")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _temporary(path)
-    tmp.write_bytes(data.tobytes())
-    tmp.replace(path)
+        raise OutputWriteError(f"{shown(path)}: could not encode the image")
+    write_bytes_atomic(path, data.tobytes())
 
 
-def frame_ids(path: Path, fallback_im_id: int) -> tuple[int, int]:
-    """(scene_id, im_id) of an image.
+def check_writable(folder: Path) -> None:
+    """Make ``folder`` if needed and create and remove a file in it, so that a run that
+    could not write its results fails before doing any work (OutputWriteError)."""
+    fd, tmp = _temporary(folder / "probe")
+    os.close(fd)
+    _remove(tmp)
 
-    BOP layout ``.../SCENE/rgb/IMAGE.ext`` (or ``gray/``): both from the path. Otherwise
-    scene 0 and the file name when it is a number, else ``fallback_im_id``.
-    """
-    stem, parent = path.stem, path.parent
-    if stem.isdigit() and parent.name in ("rgb", "gray") and parent.parent.name.isdigit():
-        return int(parent.parent.name), int(stem)
-    return 0, int(stem) if stem.isdigit() else fallback_im_id
+
+def check_writable_file(path: Path) -> None:
+    """OutputWriteError now when ``path`` could not be written later (a folder, or in a
+    folder that cannot be made or written)."""
+    if path.is_dir():
+        raise OutputWriteError(f"{shown(path)}: is a folder, expected a file name")
+    check_writable(path.parent)
 
 
 def bop_csv_rows(
@@ -95,6 +124,53 @@ def bop_csv_rows(
         t = " ".join(f"{v:.4f}" for v in det.t.ravel())
         rows.append(f"{scene_id},{im_id},{det.obj_id},{det.score:.6f},{R},{t},{seconds:.6f}")
     return rows
+
+
+class BopResultsFile:
+    """``results_bop.csv`` written as a run goes.
+
+    Rows are appended to ``PATH.partial`` one image at a time, each image's rows in one
+    write, flushed to the OS; ``close`` renames it to PATH. A failed write is cut back to
+    the last whole image, so the file always holds the header and whole images.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.partial = path.with_name(path.name + IN_PROGRESS_SUFFIX)
+        try:
+            self.file = open(self.partial, "wb", buffering=0)  # noqa: SIM115 (closed in close)
+        except OSError as exc:
+            raise write_error(self.partial, exc) from None
+        self.size = 0
+        self.append([BOP_CSV_HEADER])
+
+    def append(self, rows: list[str]) -> None:
+        """Append lines (one image's rows) in one write; OutputWriteError on failure."""
+        if not rows:
+            return
+        data = "".join(row + "\n" for row in rows).encode()
+        try:
+            written = self.file.write(data)
+            if written != len(data):
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))  # a short write
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                self.file.truncate(self.size)
+                self.file.seek(self.size)
+            raise write_error(self.path, exc) from None
+        self.size += len(data)
+
+    def close(self) -> None:
+        """Finish the file: sync it and rename it to its final name."""
+        if self.file.closed:
+            return
+        try:
+            os.fsync(self.file.fileno())
+            self.file.close()
+            os.replace(self.partial, self.path)
+        except OSError as exc:
+            self.file.close()
+            raise write_error(self.path, exc) from None
 
 
 def image_json(
@@ -117,20 +193,30 @@ class VideoOutput:
 
     def __init__(self, path: Path, fps: float) -> None:
         self.path, self.fps = path, fps
-        self.tmp = _temporary(path)
+        fd, self.tmp = _temporary(path, path.suffix)
+        os.close(fd)
         self.writer: cv2.VideoWriter | None = None
 
     def write(self, frame: np.ndarray) -> None:
+        """Append one (h, w, 3) BGR frame (the first one fixes the video's size)."""
         if self.writer is None:
             fourcc = cv2.VideoWriter_fourcc(*"mp4v")
             self.writer = cv2.VideoWriter(
                 str(self.tmp), fourcc, self.fps, (frame.shape[1], frame.shape[0])
             )
             if not self.writer.isOpened():
-                raise Bislim6dError(f"{self.path}: cannot open a video writer")
+                raise OutputWriteError(f"{shown(self.path)}: cannot open a video writer")
         self.writer.write(frame)
 
     def close(self) -> None:
-        if self.writer is not None:
-            self.writer.release()
-            self.tmp.replace(self.path)
+        """Finish the video (renamed to its name), or remove it when no frame was written."""
+        writer, self.writer = self.writer, None
+        if writer is None:
+            _remove(self.tmp)
+            return
+        writer.release()
+        try:
+            os.replace(self.tmp, self.path)
+        except OSError as exc:
+            _remove(self.tmp)
+            raise write_error(self.path, exc) from None

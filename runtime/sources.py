@@ -1,22 +1,27 @@
 """Inputs of ``predict``: an image file, a folder (optionally recursive), a glob or a video.
 
 Iterating yields one ``SourceItem`` per image or video frame; an unreadable file yields an
-item with ``error`` set instead of an image, so one bad file never stops a run.
+item with ``error`` set instead of an image, so one bad file never stops a run. Entries of
+a folder or glob that are not images (by suffix, else by their first bytes) are listed
+in ``Source.skipped`` and not read.
 """
 
 from __future__ import annotations
 
-import glob
 import os
-from collections.abc import Iterator
+import stat
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from .display import shown
 from .errors import ImageReadError
-from .image import read_image, to_bgr8
+from .files import Listing, has_magic, list_folder, list_glob
+from .image import DEFAULT_MAX_PIXELS, IMAGE_SUFFIXES, read_image, to_bgr8
+from .image_header import HEAD_BYTES, image_format
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 
@@ -40,12 +45,44 @@ class SourceItem:
     error: str | None = None
 
 
-def _hidden(relative: Path) -> bool:
-    return any(part.startswith(".") for part in relative.parts)
+def _classify(path: Path) -> str | None:
+    """None when a folder or glob entry is read as an image, else why it is skipped.
+
+    Files with an image suffix are inputs (a broken one is reported as failed); other
+    regular files are inputs only when their first bytes are an image signature.
+    """
+    suffix = path.suffix.lower()
+    if suffix in VIDEO_SUFFIXES:
+        return "a video (pass it alone as SOURCE)"
+    try:
+        mode = os.stat(path).st_mode
+    except OSError as exc:
+        return None if suffix in IMAGE_SUFFIXES else f"cannot be read ({exc.strerror})"
+    if not stat.S_ISREG(mode):
+        return "not a regular file"
+    if suffix in IMAGE_SUFFIXES:
+        return None
+    try:
+        with open(path, "rb") as file:
+            head = file.read(HEAD_BYTES)
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror})"
+    return None if image_format(head) else "not an image"
 
 
-def _is_glob(text: str) -> bool:
-    return any(c in text for c in "*?[")
+def _single_file(path: Path) -> bool:
+    """Whether SOURCE names one file (False for a folder); ImageReadError if neither."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return False
+    except OSError as exc:
+        raise ImageReadError(f"{shown(path)}: cannot read ({exc.strerror})") from None
+    if stat.S_ISDIR(mode):
+        return False
+    if not stat.S_ISREG(mode):
+        raise ImageReadError(f"{shown(path)}: not a regular file")
+    return True
 
 
 class Source:
@@ -53,37 +90,57 @@ class Source:
 
     Args:
         source: image file, folder, glob pattern (quoted) or video file.
-        recursive: descend into sub-folders of a folder.
+        recursive: descend into sub-folders of a folder, and let ``**`` in a glob span
+            folders.
+        max_pixels: refuse images (and videos) above this many pixels, unread.
+
+    Attributes:
+        files: the image files to read, sorted, each real file once.
+        skipped: ``"NAME: reason"`` for folder or glob entries that are not read (other
+            files, videos, repeated files, link loops).
+        root: the folder that names are relative to.
+        single: whether SOURCE named one file (an image or a video), not a folder or glob.
 
     Raises:
-        ImageReadError: one line when the source does not exist or holds no files.
+        ImageReadError: one line when the source does not exist or holds no images.
     """
 
-    def __init__(self, source: str | Path, recursive: bool = False) -> None:
-        self.text = str(source)
+    def __init__(
+        self, source: str | Path, recursive: bool = False, max_pixels: int = DEFAULT_MAX_PIXELS
+    ) -> None:
+        self.text, self.max_pixels = str(source), max_pixels
         path = Path(source)
-        self.root = path if path.is_dir() else path.parent
-        self.video: Path | None = None
-        if path.is_file() and path.suffix.lower() in VIDEO_SUFFIXES:
-            self.video, self.files = path, []
-        elif path.is_file():
+        self.root, self.video, self.files, self.skipped = path.parent, None, [], []
+        self.single = single = _single_file(path)
+        if single and path.suffix.lower() in VIDEO_SUFFIXES:
+            self.video = path
+        elif single:
             self.files = [path]
         elif path.is_dir():
-            pattern = "**/*" if recursive else "*"
-            self.files = sorted(
-                p for p in path.glob(pattern) if p.is_file() and not _hidden(p.relative_to(path))
-            )
-            if not self.files:
-                raise ImageReadError(f"{path}: folder has no files")
-        elif _is_glob(self.text):
-            self.files = sorted(
-                Path(p) for p in glob.glob(self.text, recursive=recursive) if Path(p).is_file()
-            )
-            if not self.files:
-                raise ImageReadError(f"{self.text}: no files match this pattern")
+            self.root = path
+            listing = list_folder(path, recursive)
+            self._select(listing, lambda kind: f"{shown(path)}: folder has no {kind}files")
+        elif has_magic(self.text):
+            listing = list_glob(self.text, recursive)
+            self._select(listing, lambda kind: f"{shown(self.text)}: no {kind}files match")
             self.root = Path(os.path.commonpath([str(p.parent) for p in self.files]))
         else:
-            raise ImageReadError(f"{path}: no such file or folder")
+            raise ImageReadError(f"{shown(path)}: no such file or folder")
+
+    def _select(self, listing: Listing, nothing: Callable[[str], str]) -> None:
+        """Keep a listing's images, the rest goes to ``skipped``; ImageReadError when it
+        has no images (``nothing("")`` or ``nothing("image ")`` says so)."""
+        self.skipped = list(listing.skipped)
+        for path in listing.files:
+            reason = _classify(path)
+            if reason is None:
+                self.files.append(path)
+            else:
+                self.skipped.append(f"{shown(path)}: {reason}")
+        if not listing.files:
+            raise ImageReadError(nothing(""))
+        if not self.files:
+            raise ImageReadError(f"{nothing('image ')} (skipped {self.skipped[0]}, ...)")
 
     @property
     def is_video(self) -> bool:
@@ -102,20 +159,40 @@ class Source:
             yield from self._frames(self.video)
             return
         for path in self.files:
-            name = str(path.relative_to(self.root)) if path.is_relative_to(self.root) else str(path)
+            name = self.name_of(path)
             try:
-                yield SourceItem(name, path, read_image(path))
+                yield SourceItem(name, path, read_image(path, self.max_pixels))
             except ImageReadError as exc:
                 yield SourceItem(name, path, None, error=str(exc))
 
-    def _frames(self, video: Path) -> Iterator[SourceItem]:
+    def name_of(self, path: Path) -> str:
+        """An image's name: its path relative to ``root`` (the path itself outside it)."""
+        return str(path.relative_to(self.root)) if path.is_relative_to(self.root) else str(path)
+
+    def _open_video(self, video: Path) -> cv2.VideoCapture:
+        """An opened capture whose frames are within the pixel cap; ImageReadError if not."""
         capture = cv2.VideoCapture(str(video))
         if not capture.isOpened():
-            raise ImageReadError(f"{video}: cannot open this video")
+            raise ImageReadError(f"{shown(video)}: cannot open this video")
+        width = capture.get(cv2.CAP_PROP_FRAME_WIDTH)
+        height = capture.get(cv2.CAP_PROP_FRAME_HEIGHT)
+        if width * height > self.max_pixels:
+            capture.release()
+            raise ImageReadError(
+                f"{shown(video)}: {width:.0f} x {height:.0f} px frames are over the limit of "
+                f"{self.max_pixels / 1e6:g} MP (--max-pixels)"
+            )
+        return capture
+
+    def _frames(self, video: Path) -> Iterator[SourceItem]:
+        capture = self._open_video(video)
+        index = 0
         try:
-            index = 0
             while True:
-                ok, frame = capture.read()
+                try:
+                    ok, frame = capture.read()
+                except cv2.error:  # a damaged stream ends the video
+                    ok = False
                 if not ok:
                     break
                 yield SourceItem(f"{video.name}#{index}", video, to_bgr8(frame), frame_index=index)
@@ -123,7 +200,7 @@ class Source:
         finally:
             capture.release()
         if index == 0:
-            raise ImageReadError(f"{video}: no readable frames in this video")
+            raise ImageReadError(f"{shown(video)}: no readable frames in this video")
 
     def frame_rate(self) -> float:
         """Frames per second of a video source (30 when unknown)."""

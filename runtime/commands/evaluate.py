@@ -6,15 +6,17 @@ import json
 from pathlib import Path
 
 import click
-from tqdm import tqdm
 
 from .. import evaluation
 from ..bop import BopDataset, Frame
 from ..detection import Detection
+from ..display import one_line, shown
 from ..errors import ImageReadError
 from ..estimator import PoseEstimator
 from ..image import read_image
-from ..results import write_text_atomic
+from ..results import check_writable_file, write_text_atomic
+from ..signals import stop_on_signals
+from .console import IMAGE_ERRORS, MAX_PIXELS_OPTION, count, list_problems, progress
 from .options import MODEL_ARGUMENT, model_options, split_options, timing_summary
 
 
@@ -31,47 +33,57 @@ from .options import MODEL_ARGUMENT, model_options, split_options, timing_summar
     "--json",
     "json_path",
     type=click.Path(path_type=Path),
-    help="Also write the full report (per instance) as JSON here ('-' for stdout).",
+    help="Also write the full report (per instance) as JSON here ('-' for stdout: then "
+    "stdout holds the JSON alone, the table goes to stderr).",
 )
+@MAX_PIXELS_OPTION
 @model_options
-def evaluate(model, bop_dir, split, split_file, targets, json_path, conf, iou, threads,
-                     pnp_method, refine, max_det, tta) -> None:  # fmt: skip
+def evaluate(model, bop_dir, split, split_file, targets, json_path, max_pixels, conf, iou,
+             threads, pnp_method, refine, max_det, max_per_class, tta) -> None:  # fmt: skip
     """Score MODEL on BOP_DIR: 2D projection 5 px, ADD(-S) 0.1 d, 5cm5deg, recall.
 
     Each image is processed with its own camera from scene_camera.json. Metrics use the
-    meshes of BOP_DIR/models_eval when present, else BOP_DIR/models.
+    meshes of BOP_DIR/models_eval when present, else BOP_DIR/models. Images that cannot
+    be read are listed and scored as missed (exit code 1).
     """
+    to_stdout = json_path is not None and str(json_path) == "-"
+    if json_path is not None and not to_stdout:
+        check_writable_file(json_path)  # fail now, not after the evaluation
     dataset = BopDataset(bop_dir, split, split_file)
     target_list = evaluation.read_targets(targets) if targets else None
-    estimator = PoseEstimator(model, None, conf, iou, threads, pnp_method, refine, max_det, tta)
+    estimator = PoseEstimator(
+        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class
+    )
     timings, failures = [], []
 
     def detect(frame: Frame) -> list[Detection]:
+        stop.check()
         try:
-            image = read_image(frame.rgb_path)
+            image = read_image(frame.rgb_path, max_pixels)
+            detections = estimator(image, camera=frame.K)
         except ImageReadError as exc:
             failures.append(str(exc))
             return []
-        detections = estimator(image, camera=frame.K)
+        except IMAGE_ERRORS as exc:
+            failures.append(f"{shown(frame.rgb_path)}: cannot process this image ({one_line(exc)})")
+            return []
         timings.append(estimator.last_timings)
         return detections
 
     frames = evaluation.frames_to_evaluate(dataset, target_list)
     names = dict(zip(estimator.spec.obj_ids, estimator.spec.class_names, strict=True))
-    progress = tqdm(frames, unit="img", desc="eval")
-    report = evaluation.evaluate(dataset, detect, target_list, progress, names)
-    click.echo(report.table())
+    with stop_on_signals("nothing was written") as stop, progress(frames, "eval") as bar:
+        report = evaluation.evaluate(dataset, detect, target_list, bar, names)
+    click.echo(report.table(), err=to_stdout)
     click.echo(
-        f"{len(frames)} images, {report.pooled.instances} instances; {timing_summary(timings)}"
+        f"{count(len(frames), 'image')}, {count(report.pooled.instances, 'instance')}; "
+        f"{timing_summary(timings)}",
+        err=to_stdout,
     )
-    if json_path is not None:
-        text = json.dumps(report.to_json(), indent=1)
-        if str(json_path) == "-":
-            click.echo(text)
-        else:
-            write_text_atomic(json_path, text)
+    if to_stdout:
+        click.echo(json.dumps(report.to_json(), indent=1))
+    elif json_path is not None:
+        write_text_atomic(json_path, json.dumps(report.to_json(), indent=1))
+    list_problems("Could not be read, scored as missed", failures)
     if failures:
-        click.echo(f"{len(failures)} images could not be read (scored as missed):", err=True)
-        for failure in failures:
-            click.echo(f"  {failure}", err=True)
         raise SystemExit(1)

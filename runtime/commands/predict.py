@@ -8,34 +8,31 @@ from pathlib import Path
 import click
 import cv2
 import numpy as np
-from tqdm import tqdm
 
 from ..camera import ImageCameras, load_camera
 from ..detection import Detection
-from ..draw import draw_detections
+from ..display import one_line, shown
 from ..errors import CameraError
 from ..estimator import PoseEstimator
-from ..results import (
-    BOP_CSV_HEADER,
-    VideoOutput,
-    bop_csv_rows,
-    frame_ids,
-    image_json,
+from ..outputs import (
+    assign_frame_ids,
+    next_run_dir,
     prepare_output_dir,
-    write_image_atomic,
-    write_text_atomic,
-)  # fmt: skip
+    refuse_overlap,
+    remove_stale,
+)
+from ..signals import StopRequest, stop_on_signals
 from ..sources import Source, SourceItem
+from .console import (
+    IMAGE_ERRORS,
+    MAX_PIXELS_OPTION,
+    count,
+    echo_above,
+    list_problems,
+    progress,
+)  # fmt: skip
 from .options import MODEL_ARGUMENT, model_options, timing_summary
-
-_IMAGE_OUTPUT_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
-
-
-def _output_name(item: SourceItem) -> Path:
-    """Relative output path (no suffix change) of an image: its name within the source."""
-    name = Path(item.name)
-    suffix = name.suffix.lower() if name.suffix.lower() in _IMAGE_OUTPUT_SUFFIXES else ".png"
-    return name.with_suffix(suffix)
+from .predict_outputs import PredictOutputs
 
 
 @click.command()
@@ -64,33 +61,58 @@ def _output_name(item: SourceItem) -> Path:
 @click.option(
     "--verbose", "-v", is_flag=True, help="Print every detection's pose (t mm, rotation vector)."
 )
+@MAX_PIXELS_OPTION
 @model_options
-def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose, conf, iou,
-            threads, pnp_method, refine, max_det, tta) -> None:  # fmt: skip
+def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose,
+            max_pixels, conf, iou, threads, pnp_method, refine, max_det, max_per_class,
+            tta) -> None:  # fmt: skip
     """Estimate poses in SOURCE: an image, a folder, a quoted glob or a video.
 
-    Writes annotated images, one JSON per image and a BOP results CSV
-    (scene_id,im_id,obj_id,score,R,t,time) into the output folder. Intrinsics come from
-    --camera, else per image from a BOP scene_camera.json (SCENE/rgb/IMAGE.png), else
-    from the model's default camera.
+    Writes annotated images, one JSON per image (json/NAME.EXT.json) and a BOP results
+    CSV (scene_id,im_id,obj_id,score,R,t,time) into the output folder. Intrinsics come
+    from --camera, else per image from a BOP scene_camera.json (SCENE/rgb/IMAGE.png),
+    else from the model's default camera. Files of a folder that are not images are
+    skipped; unreadable images are listed and the rest processed (exit code 1). Ctrl-C
+    or SIGTERM stops after the current image, keeping everything finished.
     """
-    inputs = Source(source, recursive)
-    estimator = PoseEstimator(model, None, conf, iou, threads, pnp_method, refine, max_det, tta)
-    cameras = ImageCameras(load_camera(camera) if camera else estimator.camera)
+    inputs = Source(source, recursive, max_pixels)
+    estimator = PoseEstimator(
+        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class
+    )
+    cameras = ImageCameras(estimator.camera, load_camera(camera) if camera else None)
     if not cameras.available_for(inputs.files):
         raise CameraError(
             f"{model}: no camera intrinsics for {source}: the model has no default camera and "
             "the images are not in a BOP layout with scene_camera.json; pass --camera FILE"
         )
-    run = _Run(estimator, prepare_output_dir(out, exist_ok), save_images, verbose)
-    if inputs.is_video:
-        run.video = VideoOutput(run.out_dir / f"{Path(source).stem}.mp4", inputs.frame_rate())
-    for index, item in enumerate(tqdm(inputs, total=len(inputs), unit="img", desc="predict")):
-        K = cameras(item.path) if item.error is None else None
-        if item.error is None and K is None:
-            item.error = f"{item.path}: no camera intrinsics for this image"
-        run.process(index, item, K)
-    run.finish()
+    frame_ids = {} if inputs.is_video else assign_frame_ids(inputs.files)
+    folder = _output_folder(out, exist_ok, inputs, recursive)
+    video = f"{Path(source).stem}.mp4" if inputs.is_video else None
+    fps = inputs.frame_rate() if inputs.is_video else 30.0
+    with stop_on_signals(f"everything finished is in {shown(folder)}") as stop:
+        outputs = PredictOutputs(folder, estimator.spec, save_images, frame_ids, video, fps)
+        run = _Run(estimator, cameras, outputs, verbose)
+        run.loop(inputs, stop)
+        run.report(folder, inputs.skipped)
+    if run.failures:
+        raise SystemExit(1)
+
+
+def _output_folder(out: Path | None, exist_ok: bool, inputs: Source, recursive: bool) -> Path:
+    """The run folder, made and checked before any work: apart from the inputs, empty
+    unless ``exist_ok``, writable; an earlier run's results there are removed."""
+    folder = next_run_dir(Path("runs/predict")) if out is None else out
+    inside_ok = inputs.single or not (recursive or exist_ok)
+    refuse_overlap(folder, inputs.root, inside_ok)
+    folder = prepare_output_dir(folder, exist_ok)
+    removed = remove_stale(folder) if exist_ok else 0
+    if removed:
+        click.echo(
+            f"--exist-ok: removed {count(removed, 'result file')} of an earlier run from "
+            f"{shown(folder)} (JSON documents, results_bop.csv); its other files are kept",
+            err=True,
+        )
+    return folder
 
 
 def pose_lines(name: str, detections: list[Detection]) -> list[str]:
@@ -110,61 +132,74 @@ def pose_lines(name: str, detections: list[Detection]) -> list[str]:
 
 
 class _Run:
-    """State of one predict run: outputs written so far, timings, failures."""
+    """One predict run: per image, camera, estimator and outputs; timings and failures."""
 
     def __init__(
-        self, estimator: PoseEstimator, out_dir: Path, save_images: bool, verbose: bool
+        self,
+        estimator: PoseEstimator,
+        cameras: ImageCameras,
+        outputs: PredictOutputs,
+        verbose: bool,
     ) -> None:
-        self.estimator, self.out_dir, self.save_images = estimator, out_dir, save_images
+        self.estimator, self.cameras, self.outputs = estimator, cameras, outputs
         self.verbose = verbose
-        spans = np.ptp(estimator.spec.keypoints_3d[:, 1:], axis=1)  # (C, 3) box edge lengths
-        self.axis_lengths = 0.5 * spans.min(axis=1)
-        self.video: VideoOutput | None = None
-        self.rows, self.timings, self.failures = [BOP_CSV_HEADER], [], []
+        self.timings: list[dict[str, float]] = []
+        self.failures: list[str] = []
         self.detections = 0
 
-    def process(self, index: int, item: SourceItem, K: np.ndarray | None) -> None:
+    def loop(self, inputs: Source, stop: StopRequest) -> None:
+        """Process every input until done or a stop is requested; close the outputs."""
+        try:
+            with progress(inputs, "predict", len(inputs)) as bar:
+                for item in bar:
+                    if stop.requested:
+                        break
+                    self.process(item)
+        except BaseException:
+            self.outputs.close_quietly()
+            raise
+        self.outputs.close()
+
+    def _camera(self, item: SourceItem) -> np.ndarray | None:
+        """The image's intrinsics, or None with the reason added to the failures."""
+        try:
+            K = self.cameras(item.path)
+        except CameraError as exc:
+            self.failures.append(str(exc))
+            return None
+        if K is None:
+            self.failures.append(f"{shown(item.path)}: no camera intrinsics for this image")
+        return K
+
+    def process(self, item: SourceItem) -> None:
+        """Estimate and write one image; a bad image is recorded as failed."""
         if item.error is not None:
             self.failures.append(item.error)
             return
+        K = self._camera(item)
+        if K is None:
+            return
         start = time.perf_counter()
-        detections = self.estimator(item.image, camera=K)
+        try:
+            detections = self.estimator(item.image, camera=K)
+        except IMAGE_ERRORS as exc:
+            self.failures.append(f"{shown(item.path)}: cannot process this image ({one_line(exc)})")
+            return
         seconds = time.perf_counter() - start
-        if self.video is None:
-            scene_id, im_id = frame_ids(item.path, index)
-            name = _output_name(item)
-        else:
-            scene_id, im_id = 0, item.frame_index
-            name = Path(f"{item.path.stem}_{item.frame_index:06d}.png")
+        timings = self.estimator.last_timings
         if self.verbose:
-            for line in pose_lines(item.name, detections):
-                tqdm.write(line)
-        self.rows += bop_csv_rows(scene_id, im_id, detections, seconds)
-        self.timings.append(self.estimator.last_timings)
+            for line in pose_lines(shown(item.name), detections):
+                echo_above(line)
+        self.outputs.write(item, K, detections, seconds, timings)
+        self.timings.append(timings)
         self.detections += len(detections)
-        document = image_json(
-            item.name, scene_id, im_id, K, detections, self.estimator.last_timings
-        )
-        write_text_atomic(self.out_dir / "json" / name.with_suffix(".json"), document)
-        if self.save_images:
-            annotated = draw_detections(item.image, detections, K, self.axis_lengths)
-            if self.video is not None:
-                self.video.write(annotated)
-            else:
-                write_image_atomic(self.out_dir / name, annotated)
 
-    def finish(self) -> None:
-        """Close outputs, print the summary, exit 1 listing the failures if there were any."""
-        if self.video is not None:
-            self.video.close()
-        write_text_atomic(self.out_dir / "results_bop.csv", "\n".join(self.rows) + "\n")
+    def report(self, folder: Path, skipped: list[str]) -> None:
+        """The summary line, where the results are, and the skipped and failed inputs."""
         click.echo(
-            f"{len(self.timings)} images, {self.detections} detections, "
-            f"{len(self.failures)} failed; {timing_summary(self.timings)}"
+            f"{count(len(self.timings), 'image')}, {count(self.detections, 'detection')}, "
+            f"{len(self.failures)} failed, {len(skipped)} skipped; {timing_summary(self.timings)}"
         )
-        click.echo(f"Results in {self.out_dir}")
-        if self.failures:
-            click.echo(f"{len(self.failures)} inputs failed:", err=True)
-            for failure in self.failures:
-                click.echo(f"  {failure}", err=True)
-            raise SystemExit(1)
+        click.echo(f"Results in {shown(folder)}")
+        list_problems("Skipped, not images", skipped)
+        list_problems("Failed", self.failures)

@@ -55,10 +55,10 @@ def test_folder_with_bad_files_processes_the_good_ones(model, tmp_path):
     out = tmp_path / "out"
     result = run("predict", model, images, "--out", out)
     assert result.exit_code == 1
-    assert "4 images, 4 detections, 2 failed" in result.output
+    assert "4 images, 4 detections, 1 failed, 1 skipped" in result.output
     assert "broken.png: not a readable image" in result.output
-    assert "notes.txt: not a readable image" in result.output
-    for name in ("colour", "grey", "rgba", "deep"):
+    assert "notes.txt: not an image" in result.output
+    for name in ("colour.jpg", "grey.png", "rgba.png", "deep.png"):
         document = json.loads((out / "json" / f"{name}.json").read_text())
         (det,) = document["detections"]
         assert det["pose_ok"] and np.allclose(det["t"], T, atol=1)

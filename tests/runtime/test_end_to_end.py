@@ -148,8 +148,8 @@ def test_generated_poses_through_predict_and_eval_commands(generated, tmp_path):
         out = tmp_path / f"pred{im_id}"
         result = runner.invoke(cli, ["predict", str(model), str(image), "--out", str(out)])
         assert result.exit_code == 0, result.output
-        assert "1 images, 4 detections, 0 failed" in result.output
-        document = json.loads((out / "json" / f"{im_id:06d}.json").read_text())
+        assert "1 image, 4 detections, 0 failed" in result.output
+        document = json.loads((out / "json" / f"{im_id:06d}.png.json").read_text())
         assert (document["scene_id"], document["im_id"]) == (1, im_id)
         dets = document["detections"]
         for d in dets:
@@ -246,7 +246,7 @@ def test_lmo_poses_through_predict_command(lmo_cases, tmp_path):
             cli, ["predict", str(model), str(frame.rgb_path), "--out", str(out)]
         )
         assert result.exit_code == 0, result.output
-        document = json.loads((out / "json" / f"{frame.im_id:06d}.json").read_text())
+        document = json.loads((out / "json" / f"{frame.rgb_path.name}.json").read_text())
         assert (document["scene_id"], document["im_id"]) == (frame.scene_id, frame.im_id)
         np.testing.assert_allclose(document["camera_K"], frame.K)
         assert len(document["detections"]) == len(objects)
