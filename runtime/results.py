@@ -43,7 +43,8 @@ def make_folder(folder: Path) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise write_error(folder, exc) from None
+        reason = exc.strerror or exc
+        raise OutputWriteError(f"{shown(folder)}: cannot create this folder ({reason})") from None
 
 
 def _temporary(path: Path, suffix: str = "") -> tuple[int, Path]:

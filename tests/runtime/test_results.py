@@ -90,7 +90,7 @@ def test_unwritable_places_fail_before_any_work(tmp_path):
     regular = tmp_path / "file"
     regular.write_text("x")
     for folder in (regular / "sub", "/proc/bislim6d-test"):
-        with pytest.raises(OutputWriteError, match="cannot write"):
+        with pytest.raises(OutputWriteError, match="cannot create this folder"):
             check_writable(type(tmp_path)(folder))
     with pytest.raises(OutputWriteError, match="is a folder"):
         check_writable_file(tmp_path)
