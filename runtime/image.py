@@ -34,7 +34,7 @@ def to_bgr8(image: np.ndarray) -> np.ndarray:
     """Normalise an OpenCV-style image to contiguous BGR uint8 (h, w, 3).
 
     Accepts grey (h, w) or (h, w, 1), BGR (h, w, 3) and BGRA (h, w, 4, alpha dropped),
-    in uint8, uint16 (scaled by 255/65535) or float (assumed in [0, 1]).
+    in uint8, uint16 (scaled by 255/65535) or float (assumed in [0, 1]; NaN as 0).
 
     Raises:
         ValueError: for shapes or dtypes that are not an image.
@@ -49,7 +49,8 @@ def to_bgr8(image: np.ndarray) -> np.ndarray:
     if image.dtype == np.uint16:
         image = (image.astype(np.float32) * (255.0 / 65535.0) + 0.5).astype(np.uint8)
     elif image.dtype.kind == "f":
-        image = (np.clip(image, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+        finite = np.nan_to_num(image, nan=0.0, posinf=1.0, neginf=0.0)
+        image = (np.clip(finite, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
     elif image.dtype != np.uint8:
         raise ValueError(f"unsupported image dtype {image.dtype}")
     if image.ndim == 2:
@@ -111,7 +112,8 @@ def decode_file(path: str | Path, flags: int, max_pixels: int = DEFAULT_MAX_PIXE
     except MemoryError:
         raise ImageReadError(f"{shown(path)}: not enough memory to decode it") from None
     if image is None:
-        raise ImageReadError(f"{shown(path)}: not a readable image")
+        problem = "empty file" if size == 0 else "not a readable image"
+        raise ImageReadError(f"{shown(path)}: {problem}")
     return image
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import struct
+import warnings
 import zlib
 
 import cv2
@@ -125,3 +126,26 @@ def test_decoder_errors_become_one_line(tmp_path):
     (tmp_path / "link.png").symlink_to(tmp_path / "nowhere.png")
     with pytest.raises(ImageReadError, match="broken symbolic link"):
         read_image(tmp_path / "link.png")
+
+
+def test_pixel_types_normalised_without_warnings(tmp_path):
+    cases = {
+        "grey16.png": np.full((4, 5), 65535, np.uint16),
+        "rgba.png": np.full((4, 5, 4), 7, np.uint8),
+        "nan.tif": np.full((4, 5, 3), np.nan, np.float32),
+        "float.tif": np.full((4, 5, 3), 0.5, np.float32),
+    }
+    for name, pixels in cases.items():
+        cv2.imwrite(str(tmp_path / name), pixels)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        values = {name: read_image(tmp_path / name)[0, 0].tolist() for name in cases}
+    assert values == {
+        "grey16.png": [255] * 3, "rgba.png": [7] * 3, "nan.tif": [0] * 3, "float.tif": [128] * 3
+    }  # fmt: skip
+    cv2.imwrite(str(tmp_path / "signed.tif"), np.zeros((4, 5, 3), np.int16))
+    with pytest.raises(ImageReadError, match="signed.tif: unsupported image dtype int16"):
+        read_image(tmp_path / "signed.tif")
+    (tmp_path / "empty.png").write_bytes(b"")
+    with pytest.raises(ImageReadError, match="empty.png: empty file"):
+        read_image(tmp_path / "empty.png")
