@@ -24,10 +24,12 @@ class Listing:
         files: candidate files (links included, whatever they point to), sorted, one
             name per real file.
         skipped: ``"NAME: reason"`` lines for links not followed and repeated files.
+        folders_left: sub-folders not entered (the listing was not recursive).
     """
 
     files: list[Path] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
+    folders_left: int = 0
 
 
 def _folder_key(path: Path) -> tuple[int, int] | None:
@@ -39,13 +41,19 @@ def _folder_key(path: Path) -> tuple[int, int] | None:
 
 
 def _walk(top: Path, recursive: bool, listing: Listing) -> list[Path]:
-    """Non-folder entries under ``top`` (sub-folders too when ``recursive``)."""
+    """Non-folder entries under ``top`` (sub-folders too when ``recursive``).
+
+    Raises:
+        OSError: when ``top`` itself cannot be listed (a sub-folder that cannot is skipped).
+    """
     found, pending, entered = [], [top], {_folder_key(top)}
     while pending:
         folder = pending.pop()
         try:
             entries = sorted(os.scandir(folder), key=lambda e: e.name)
         except OSError as exc:
+            if folder == top:
+                raise
             listing.skipped.append(f"{shown(folder)}: cannot list this folder ({exc.strerror})")
             continue
         for entry in entries:
@@ -58,10 +66,12 @@ def _walk(top: Path, recursive: bool, listing: Listing) -> list[Path]:
                 is_folder = False
             if not is_folder:
                 found.append(path)
-            elif recursive:
+            elif not recursive:
+                listing.folders_left += 1
+            else:
                 key = _folder_key(path)
                 if key in entered:
-                    listing.skipped.append(f"{shown(path)}: folder already visited (link loop)")
+                    listing.skipped.append(f"{shown(path)}: folder already read (a link to it)")
                 else:
                     entered.add(key)
                     pending.append(path)

@@ -85,6 +85,14 @@ def _single_file(path: Path) -> bool:
     return True
 
 
+def _listed(folder: Path, recursive: bool) -> Listing:
+    """``list_folder``; ImageReadError when the folder itself cannot be listed."""
+    try:
+        return list_folder(folder, recursive)
+    except OSError as exc:
+        raise ImageReadError(f"{shown(folder)}: cannot list this folder ({exc.strerror})") from None
+
+
 class Source:
     """The images named by a user's SOURCE argument.
 
@@ -114,12 +122,14 @@ class Source:
         self.single = single = _single_file(path)
         if single and path.suffix.lower() in VIDEO_SUFFIXES:
             self.video = path
+            self._open_video(path).release()  # unreadable or too large: say so before any work
         elif single:
             self.files = [path]
         elif path.is_dir():
             self.root = path
-            listing = list_folder(path, recursive)
-            self._select(listing, lambda kind: f"{shown(path)}: folder has no {kind}files")
+            self._select(
+                _listed(path, recursive), lambda k: f"{shown(path)}: folder has no {k}files"
+            )
         elif has_magic(self.text):
             listing = list_glob(self.text, recursive)
             self._select(listing, lambda kind: f"{shown(self.text)}: no {kind}files match")
@@ -138,7 +148,8 @@ class Source:
             else:
                 self.skipped.append(f"{shown(path)}: {reason}")
         if not listing.files:
-            raise ImageReadError(nothing(""))
+            hint = f" ({listing.folders_left} sub-folders: pass --recursive)"
+            raise ImageReadError(nothing("") + (hint if listing.folders_left else ""))
         if not self.files:
             raise ImageReadError(f"{nothing('image ')} (skipped {self.skipped[0]}, ...)")
 

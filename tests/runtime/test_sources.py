@@ -68,9 +68,9 @@ def test_recursive_walk_survives_link_loops_and_reads_each_file_once(tmp_path):
     source = Source(tmp_path, recursive=True)
     assert names(source) == ["a/1.png", "b/2.png"]
     skipped = "\n".join(source.skipped)
-    assert "a/loop: folder already visited" in skipped and "b/self: folder already" in skipped
+    assert "a/loop: folder already read" in skipped and "b/self: folder already read" in skipped
     assert "again.png: same file as" in skipped
-    with pytest.raises(ImageReadError, match="folder has no files"):
+    with pytest.raises(ImageReadError, match=r"folder has no files \(2 sub-folders: pass --rec"):
         Source(tmp_path)  # without --recursive sub-folders are not read
 
 
@@ -83,7 +83,7 @@ def test_globs(tmp_path):
     assert names(flat) == ["1.png"]
     deep = Source(str(tmp_path / "x" / "**" / "*.png"), recursive=True)
     assert names(deep) == ["1.png", "y/2.png"]  # the loop through y/up is not followed
-    assert any("up: folder already visited" in line for line in deep.skipped)
+    assert any("up: folder already read" in line for line in deep.skipped)
     everything = Source(str(tmp_path / "**"), recursive=True)
     assert len(everything.files) == 3
     with pytest.raises(ImageReadError, match="no files match"):
@@ -94,3 +94,17 @@ def test_pixel_cap_applies_to_folder_images(tmp_path):
     image(tmp_path / "a.png")
     (item,) = Source(tmp_path, max_pixels=100)
     assert "over the limit" in item.error
+
+
+def test_videos_are_checked_before_any_work(tmp_path):
+    video = tmp_path / "clip.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (32, 24))
+    for _ in range(3):
+        writer.write(IMAGE)
+    writer.release()
+    assert [item.frame_index for item in Source(video)] == [0, 1, 2]
+    with pytest.raises(ImageReadError, match="32 x 24 px frames are over the limit"):
+        Source(video, max_pixels=100)
+    (tmp_path / "broken.mp4").write_bytes(b"not a video")
+    with pytest.raises(ImageReadError, match="broken.mp4: cannot open this video"):
+        Source(tmp_path / "broken.mp4")
