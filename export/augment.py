@@ -1,4 +1,5 @@
-"""Geometry-consistent augmentation for keypoint training (REFERENCE.md section 4).
+"""Geometry-consistent augmentation for keypoint training (Hartley and Zisserman, Multiple
+View Geometry: a camera rotated about its centre maps its image by K R K^-1).
 
 The image is warped by one homography that composes a rotation of the camera about its
 centre (in-plane about the optical axis, optionally tilted about the x and y axes), a
@@ -82,6 +83,35 @@ class Warp:
     homography: np.ndarray
     rotation: np.ndarray
     K: np.ndarray
+
+    def shifted(self, offset: np.ndarray) -> Warp:
+        """The same warp with the output window moved by ``offset`` (2,) px (a crop)."""
+        T = np.array([[1.0, 0, -offset[0]], [0, 1, -offset[1]], [0, 0, 1]])
+        return Warp(T @ self.homography, self.rotation, T @ self.K)
+
+
+def crop_offset(
+    rng: np.random.Generator,
+    centres: np.ndarray,
+    input_hw: tuple[int, int],
+    crop_hw: tuple[int, int],
+    margin: int = 16,
+) -> np.ndarray:
+    """Top-left corner (2,) px of a ``crop_hw`` window inside the ``input_hw`` input.
+
+    The window holds, ``margin`` px inside its border, the centre of one object drawn at
+    random from ``centres`` (M, 2) px that lie in the input; anywhere if there is none.
+    Integer offsets: the window is cut from the input's pixel grid without resampling.
+    """
+    (H, W), (h, w) = input_hw, crop_hw
+    room = np.array([W - w, H - h], float)
+    inside = centres[((centres >= 0) & (centres < [W, H])).all(axis=1)]
+    if len(inside) == 0:
+        return np.floor(rng.uniform(0, room + 1))
+    centre = inside[rng.integers(len(inside))]
+    low = np.clip(centre - [w - margin, h - margin], 0, room)
+    high = np.clip(centre - margin, 0, room)
+    return np.floor(rng.uniform(low, np.maximum(high, low) + 1)).clip(0, room)
 
 
 def sample_warp(

@@ -19,12 +19,14 @@ from bislim6d.runtime.bop import BopDataset, Frame, ObjectModel
 from bislim6d.runtime.contract import DEFAULT_PAD_VALUE
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import project
+from bislim6d.runtime.letterbox import input_tensor
 
 from .augment import (
     AugmentConfig,
     apply_warp,
     augment_hsv,
     blur_and_noise,
+    crop_offset,
     paste_occluders,
     sample_warp,
 )
@@ -71,6 +73,8 @@ class PoseDataset(Dataset):
         occluder_photos: photos to cut occluders from.
         min_visib: objects with a smaller visible fraction are not targets.
         seed: base of the per-sample random streams (sample i of epoch e is reproducible).
+        crop_size: (h, w): augmented samples are windows of the input at its scale,
+            around a random object (cheaper training steps); None: the whole input.
     """
 
     def __init__(
@@ -82,8 +86,10 @@ class PoseDataset(Dataset):
         occluder_photos: list[np.ndarray] | None = None,
         min_visib: float = 0.1,
         seed: int = 0,
+        crop_size: tuple[int, int] | None = None,
     ) -> None:
         self.sources = sources
+        self.crop_size = None if crop_size is None else tuple(crop_size)
         self.datasets = [BopDataset(s.root, s.split, s.split_file) for s in sources]
         self.frames: list[Frame] = [f for d in self.datasets for f in d.frames]
         self.source_of = np.concatenate([np.full(len(d), i) for i, d in enumerate(self.datasets)])
@@ -112,19 +118,26 @@ class PoseDataset(Dataset):
         return torch.as_tensor(shares[self.source_of], dtype=torch.double)
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
-        """-> image (3, H, W) float32 RGB in [0, 1], keypoints (M, 9, 2) px, classes (M,)."""
+        """-> image (3, H, W) float32 RGB in [0, 1], keypoints (M, 9, 2) px, classes (M,).
+
+        (H, W) is the input size, or the crop size for augmented samples when cropping.
+        """
         frame = self.frames[index]
         rng = None
         if self.augment is not None:
             rng = np.random.default_rng([self.seed, self.epoch, index])
         image = read_image(frame.rgb_path)
         warp = sample_warp(rng, frame.K, image.shape[:2], self.input_size, self.augment)
-        image = apply_warp(image, warp, self.input_size, DEFAULT_PAD_VALUE)
         keypoints, classes = self._targets(frame, warp.rotation, warp.K)
+        out_size = self.input_size
+        if rng is not None and self.crop_size is not None:
+            offset = crop_offset(rng, keypoints[:, 0], self.input_size, self.crop_size)
+            warp, out_size = warp.shifted(offset), self.crop_size
+            keypoints = (keypoints - offset).astype(np.float32)
+        image = apply_warp(image, warp, out_size, DEFAULT_PAD_VALUE)
         if rng is not None:
             image = self._photometric(image, keypoints, rng)
-        tensor = torch.from_numpy(np.ascontiguousarray(image[:, :, ::-1].transpose(2, 0, 1)))
-        return tensor.float().div_(255.0), keypoints, classes
+        return torch.from_numpy(input_tensor(image)[0]), keypoints, classes
 
     def _targets(
         self, frame: Frame, camera_rotation: np.ndarray, K: np.ndarray

@@ -67,6 +67,32 @@ def learning_rate(config: TrainConfig, step: int, steps_per_epoch: int) -> float
     )
 
 
+def cpu_has_amx() -> bool:
+    """Whether this CPU has AMX bf16 tiles (Linux; False where it cannot tell)."""
+    try:
+        return "amx_bf16" in Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+
+
+def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
+    """The autocast dtype of ``schedule.amp`` on ``device``; None: full fp32.
+
+    ``auto`` takes bf16 where the hardware runs it fast (CUDA with bf16, CPUs with AMX);
+    elsewhere (e.g. AVX2-only CPUs, where bf16 convolutions are emulated and several
+    times slower) it stays in fp32.
+    """
+    if amp == "off":
+        return None
+    if amp == "bf16":
+        return torch.bfloat16
+    if amp != "auto":
+        raise ValueError(f"schedule.amp must be auto, bf16 or off, not {amp!r}")
+    if device.type == "cuda":
+        return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
+    return torch.bfloat16 if cpu_has_amx() else None
+
+
 def _device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
@@ -99,6 +125,7 @@ def training_dataset(config: TrainConfig) -> PoseDataset:
         load_photos(config.data.occluders),
         config.data.min_visib,
         config.schedule.seed,
+        config.crop_size,
     )
 
 
@@ -149,12 +176,15 @@ class Trainer:
         self.model = PoseNet(config.network_config()).to(self.device)
         self.dataset = training_dataset(config)
         self.grid = predictor_grid(
-            config.input_size, self.model.strides, self.model.head.num_anchors, config.anchors
+            config.train_size, self.model.strides, self.model.head.num_anchors, config.anchors
         )
         self.loss = PoseLoss(config.loss, self.grid, config.input_size)
         self.steps_per_epoch = max(1, s.epoch_size // s.batch_size)
+        self.amp_dtype = autocast_dtype(s.amp, self.device)
         if config.init and not resume:
             self._initialise(config.init)
+        elif config.pretrained and not resume and hasattr(self.model.backbone, "body"):
+            self.model.backbone.body.load_imagenet()
         self.ema = ModelEMA(self.model, s.ema_decay)
         self.optimizer = _optimizer(self.model, config)
         self.epoch, self.best_score, self.history = 0, -math.inf, []
@@ -191,18 +221,40 @@ class Trainer:
             classes,
             self.grid,
             self.model.strides,
-            self.config.input_size,
+            self.config.train_size,
             self.config.anchors,
         )
         self.model.train()
-        raw = self.model(images.to(self.device, non_blocking=True))
-        total, terms = self.loss(raw, targets, self.epoch)
+        self._hold_frozen()
+        with torch.autocast(
+            self.device.type, self.amp_dtype or torch.float32, enabled=self.amp_dtype is not None
+        ):
+            raw = self.model(images.to(self.device, non_blocking=True))
+        total, terms = self.loss(raw.float(), targets, self.epoch)
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.config.schedule.grad_clip)
         self.optimizer.step()
         self.ema.update(self.model)
         return {"loss": float(total.detach()), **terms, "positives": len(targets)}
+
+    def frozen_modules(self) -> list[torch.nn.Module]:
+        """The backbone modules held still in the current epoch (``schedule.freeze_blocks``)."""
+        s = self.config.schedule
+        body = getattr(self.model.backbone, "body", None)
+        thawed = s.unfreeze_epoch is not None and self.epoch >= s.unfreeze_epoch
+        if body is None or s.freeze_blocks == 0 or thawed:
+            return []
+        return body.frozen_modules(s.freeze_blocks)
+
+    def _hold_frozen(self) -> None:
+        """No gradients for the frozen modules, and their BatchNorms keep their statistics."""
+        modules = self.frozen_modules()
+        frozen = {id(p) for m in modules for p in m.parameters()}
+        for p in self.model.parameters():
+            p.requires_grad_(id(p) not in frozen)
+        for module in modules:
+            module.eval()
 
     def run(self, max_steps: int | None = None) -> list[dict]:
         """Train; stop after ``max_steps`` optimiser steps in this call if given."""
@@ -229,6 +281,7 @@ class Trainer:
                 steps_done += 1
                 if max_steps is not None and steps_done >= max_steps:
                     bar.close()
+                    self._save({})  # the weights so far (an unfinished epoch, not validated)
                     return self.history
             bar.close()
             record = {

@@ -22,11 +22,15 @@ from torch import nn
 from bislim6d.runtime.contract import NUM_BOX_CHANNELS
 
 from .backbones import CSPDarknet, Darknet19, scaled_depth
+from .blocks import Conv
+from .efficientnet import BACKBONE_VARIANTS, EfficientNetLite, neck_channels
 from .necks import BiFPNNeck, PANNeck
 
 #: size name -> (width multiplier, depth multiplier), YOLOv5 conventions.
 SIZES: dict[str, tuple[float, float]] = {"n": (0.25, 0.33), "s": (0.5, 0.33), "m": (0.75, 0.67)}
 NETWORKS = ("bislim", "csp-bifpn", "csp-pan", "mfpn", "yolo6d")
+#: Backbones of the CSPDarknet-neck networks: CSPDarknet (from scratch) or a pretrained one.
+BACKBONES = ("cspdarknet", *BACKBONE_VARIANTS)
 
 #: Prior probability of an object in a predictor, for the confidence/class bias init.
 _PRIOR = 0.01
@@ -47,12 +51,17 @@ class NetworkConfig:
     size: str = "n"
     num_classes: int = 1
     num_anchors: int = 1
+    backbone: str = "cspdarknet"
 
     def __post_init__(self) -> None:
         if self.network not in NETWORKS:
             raise ValueError(f"unknown network {self.network!r}; choose from {NETWORKS}")
         if self.size not in SIZES:
             raise ValueError(f"unknown size {self.size!r}; choose from {tuple(SIZES)}")
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"unknown backbone {self.backbone!r}; choose from {BACKBONES}")
+        if self.network == "yolo6d" and self.backbone != "cspdarknet":
+            raise ValueError("yolo6d has its own backbone (Darknet-19): leave backbone unset")
 
 
 class PoseHead(nn.Module):
@@ -94,14 +103,37 @@ class PoseNet(nn.Module):
         if config.network == "yolo6d":
             self.backbone: nn.Module = Darknet19(width=width / SIZES["m"][0])
             self.neck: nn.Module = nn.Identity()
-        else:
+        elif config.backbone == "cspdarknet":
             self.backbone = CSPDarknet(width, depth)
+            self.neck = _make_neck(config.network, self.backbone.channels, scaled_depth(3, depth))
+        else:
+            self.backbone = ProjectedBackbone(
+                EfficientNetLite(config.backbone), neck_channels(width)
+            )
             self.neck = _make_neck(config.network, self.backbone.channels, scaled_depth(3, depth))
         self.strides: tuple[int, ...] = self.backbone.strides
         self.head = PoseHead(self.backbone.channels, config.num_classes, config.num_anchors)
 
     def forward(self, images: torch.Tensor) -> torch.Tensor:
         return self.head(self.neck(self.backbone(images)))
+
+
+class ProjectedBackbone(nn.Module):
+    """A pretrained backbone whose maps pass 1x1 Conv-BN-SiLU to the neck's channels.
+
+    The neck and heads then have the same widths as with CSPDarknet of the same size.
+    """
+
+    def __init__(self, body: EfficientNetLite, channels: tuple[int, int, int]) -> None:
+        super().__init__()
+        self.body = body
+        self.project = nn.ModuleList(
+            Conv(c1, c2, 1) for c1, c2 in zip(body.channels, channels, strict=True)
+        )
+        self.channels, self.strides = channels, body.strides
+
+    def forward(self, images: torch.Tensor) -> list[torch.Tensor]:
+        return [p(x) for p, x in zip(self.project, self.body(images), strict=True)]
 
 
 def _make_neck(network: str, channels: tuple[int, int, int], depth: int) -> nn.Module:

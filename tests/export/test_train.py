@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from click.testing import CliRunner
 
 from bislim6d.export.cli import export, train
 from bislim6d.export.config import load_config
-from bislim6d.export.train import Trainer
+from bislim6d.export.train import Trainer, training_dataset
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import box_keypoints, project
@@ -124,3 +125,46 @@ def test_export_at_another_input_size_runs_at_that_size(cube_root, tmp_path) -> 
     result = CliRunner().invoke(export, [checkpoint, "--out", str(out), "--input-size", "200x256"])
     assert result.exit_code == 2
     assert "multiples of 32" in result.output
+
+
+def _lite_config(root: Path, tmp_path: Path, *overrides: str):
+    extra = ("backbone=efficientnet-lite0", "pretrained=false", "schedule.epoch_size=2")
+    extra += ("schedule.batch_size=2", "schedule.workers=0", "schedule.threads=1")
+    return load_config(_config(root, tmp_path), (*NO_AUGMENT, *extra, *overrides))
+
+
+def test_frozen_backbone_blocks_hold_still_until_the_unfreeze_epoch(cube_root, tmp_path) -> None:
+    root, _ = cube_root
+    config = _lite_config(
+        root, tmp_path, "schedule.epochs=2", "schedule.freeze_blocks=4", "schedule.unfreeze_epoch=1"
+    )
+    trainer = Trainer(config, tmp_path / "run")
+    body = trainer.model.backbone.body
+    frozen_before = [p.clone() for m in body.frozen_modules(4) for p in m.parameters()]
+    stats_before = body._bn0.running_mean.clone()
+    later_before = body._blocks[10]._project_conv.weight.clone()
+    trainer.run(max_steps=1)  # epoch 0: blocks 0-3 frozen
+    frozen_after = [p for m in body.frozen_modules(4) for p in m.parameters()]
+    assert all(torch.equal(a, b) for a, b in zip(frozen_before, frozen_after, strict=True))
+    assert torch.equal(body._bn0.running_mean, stats_before)
+    assert not torch.equal(body._blocks[10]._project_conv.weight, later_before)
+    trainer.epoch = 1
+    trainer.run(max_steps=1)  # from epoch 1 everything trains
+    assert not torch.equal(body._bn0.running_mean, stats_before)
+
+
+def test_cropped_training_samples_are_windows_of_the_whole_input(cube_root, tmp_path) -> None:
+    root, _ = cube_root
+    whole = training_dataset(_lite_config(root, tmp_path))
+    cropped = training_dataset(_lite_config(root, tmp_path, "crop_size=[96, 64]"))
+    for index in range(len(whole)):
+        image, keypoints, _ = whole[index]
+        window, window_keypoints, _ = cropped[index]
+        assert window.shape == (3, 96, 64)
+        offset = keypoints[0, 0] - window_keypoints[0, 0]  # where the window was cut
+        assert np.allclose(keypoints - offset, window_keypoints, atol=1e-4)
+        assert np.allclose(offset, np.round(offset)), "windows are cut on the pixel grid"
+        x, y = np.round(offset).astype(int)
+        inside = window_keypoints[0, 0]
+        assert 0 <= inside[0] < 64 and 0 <= inside[1] < 96, "the window holds the object"
+        assert torch.equal(window, image[:, y : y + 96, x : x + 64])
