@@ -201,5 +201,5 @@ class _Run:
             f"{len(self.failures)} failed, {len(skipped)} skipped; {timing_summary(self.timings)}"
         )
         click.echo(f"Results in {shown(folder)}")
-        list_problems("Skipped, not images", skipped)
+        list_problems("Skipped", skipped)
         list_problems("Failed", self.failures)

@@ -69,7 +69,7 @@ def test_non_image_files_alone_do_not_fail_the_run(model, tmp_path):
     result = run("predict", model, source, "--out", tmp_path / "out")
     assert result.exit_code == 0, result.output
     assert "1 image, 1 detection, 0 failed, 1 skipped" in result.output
-    assert "Skipped, not images (1):" in result.output
+    assert "Skipped (1):\n  " in result.output
 
 
 def test_camera_option_wins_over_scene_camera(model, tmp_path):
@@ -242,6 +242,9 @@ def test_show_and_labels_go_on_past_unreadable_images(bop, tmp_path):
     assert "1 label for 1 image written" in result.output
     assert (tmp_path / "labels" / "000001" / "000000.txt").is_file()
     assert not (tmp_path / "labels" / "000001" / "000001.txt").exists()
+    for command in (["labels", bop, bop], ["show", bop, "--out", bop.parent, "--exist-ok"]):
+        result = run(*command)
+        assert isinstance(result.exception, OutputExistsError), result.output
 
 
 def test_verbose_lines_and_no_progress_bar_when_not_a_terminal(model, tmp_path):
