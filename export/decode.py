@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import torch
 
+from bislim6d.runtime.keypoints import NUM_KEYPOINTS
+
 
 @dataclass
 class PredictorGrid:
@@ -69,7 +71,7 @@ def decode_keypoints(
     Returns:
         (P, 9, 2) keypoints in input pixels.
     """
-    r = raw_keypoints.reshape(-1, 9, 2)
+    r = raw_keypoints.reshape(-1, NUM_KEYPOINTS, 2)
     centroid = 2.0 * torch.sigmoid(r[:, :1]) - 0.5 + cell[:, None]
     corners = r[:, 1:] * anchor[:, None] + cell[:, None]
     return torch.cat([centroid, corners], dim=1) * stride[:, None, None]

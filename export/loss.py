@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
+from bislim6d.runtime.contract import CLASS_CHANNEL, CONF_CHANNEL, NUM_KEYPOINT_CHANNELS
+
 from .decode import PredictorGrid, decode_keypoints
 from .targets import Targets
 
@@ -105,7 +107,7 @@ class PoseLoss:
         self, raw: torch.Tensor, targets: Targets, epoch: int = 0
     ) -> tuple[torch.Tensor, dict[str, float]]:
         cfg, grid = self.config, self.grid
-        conf_logits = raw[..., 18]
+        conf_logits = raw[..., CONF_CHANNEL]
         conf_target = torch.zeros_like(conf_logits)
         conf_weight = torch.full_like(conf_logits, cfg.w_noobj)
         zero = raw.sum() * 0.0
@@ -116,7 +118,10 @@ class PoseLoss:
             kp_true = targets.keypoints.to(raw.device)
             stride = grid.stride[n].to(raw.device)
             kp_pred = decode_keypoints(
-                p[:, :18], grid.cell[n].to(raw.device), stride, grid.anchor[n].to(raw.device)
+                p[:, :NUM_KEYPOINT_CHANNELS],
+                grid.cell[n].to(raw.device),
+                stride,
+                grid.anchor[n].to(raw.device),
             )
             s = stride[:, None, None]
             l_pt = F.smooth_l1_loss(kp_pred / s, kp_true / s)
@@ -125,8 +130,9 @@ class PoseLoss:
                 l_ciou = (1 - ciou).mean()
             conf_target[b, n] = self._confidence_target(kp_pred.detach(), kp_true, iou.detach())
             conf_weight[b, n] = cfg.w_obj
-            onehot = F.one_hot(targets.class_id.to(raw.device), raw.shape[-1] - 19).to(raw.dtype)
-            l_cls = F.binary_cross_entropy_with_logits(p[:, 19:], onehot)
+            num_classes = raw.shape[-1] - CLASS_CHANNEL
+            onehot = F.one_hot(targets.class_id.to(raw.device), num_classes).to(raw.dtype)
+            l_cls = F.binary_cross_entropy_with_logits(p[:, CLASS_CHANNEL:], onehot)
         bce = F.binary_cross_entropy_with_logits(conf_logits, conf_target, reduction="none")
         l_conf = (bce * conf_weight).sum() / conf_weight.sum()
         conf_on = cfg.kind != "yolo6d" or epoch >= cfg.conf_warmup_epochs

@@ -14,7 +14,13 @@ import onnx
 import torch
 
 from bislim6d.runtime.bop import ObjectModel, read_camera_json, read_models_info
-from bislim6d.runtime.contract import INPUT_NAME, OUTPUT_NAME, ModelSpec
+from bislim6d.runtime.contract import (
+    CONF_CHANNEL,
+    INPUT_NAME,
+    NUM_KEYPOINT_CHANNELS,
+    OUTPUT_NAME,
+    ModelSpec,
+)
 from bislim6d.runtime.model import load_model
 
 from .config import TrainConfig
@@ -114,7 +120,7 @@ def write_onnx(proto: onnx.ModelProto, spec: ModelSpec, path: Path) -> None:
 def decoded_keypoints(raw: np.ndarray, spec: ModelSpec) -> np.ndarray:
     """(B, N, 19 + C) raw -> (B, N, 9, 2) keypoints of every predictor, input px."""
     grid = predictor_grid(spec.input_size, tuple(spec.strides), spec.num_anchors, spec.anchors)
-    flat = torch.from_numpy(raw.reshape(-1, raw.shape[-1])[:, :18]).double()
+    flat = torch.from_numpy(raw.reshape(-1, raw.shape[-1])[:, :NUM_KEYPOINT_CHANNELS]).double()
     B = raw.shape[0]
     cell, stride, anchor = (
         v.double().repeat(B, *([1] * (v.ndim - 1))) for v in (grid.cell, grid.stride, grid.anchor)
@@ -130,7 +136,7 @@ def compare_outputs(
     Keypoints are compared over the predictors that either side scores above
     ``min_conf`` (over all predictors when none does), in input pixels.
     """
-    conf_ref, conf_out = _sigmoid(ref[..., 18]), _sigmoid(out[..., 18])
+    conf_ref, conf_out = _sigmoid(ref[..., CONF_CHANNEL]), _sigmoid(out[..., CONF_CHANNEL])
     keep = (conf_ref > min_conf) | (conf_out > min_conf)
     if not keep.any():
         keep[:] = True

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from bislim6d.runtime.keypoints import NUM_KEYPOINTS
+
 from .decode import PredictorGrid
 
 #: An object is assigned to a level when its box side / stride lies in this range.
@@ -111,6 +113,6 @@ def assign_targets(
     return Targets(
         torch.tensor(rows_b, dtype=torch.long),
         torch.tensor(rows_p, dtype=torch.long),
-        torch.tensor(np.array(rows_k, np.float32).reshape(-1, 9, 2)),
+        torch.tensor(np.array(rows_k, np.float32).reshape(-1, NUM_KEYPOINTS, 2)),
         torch.tensor(rows_c, dtype=torch.long),
     )

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 import onnxruntime as ort
 
-from .contract import ModelSpec
+from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, ModelSpec
 from .errors import Bislim6dError
 from .estimator import PoseEstimator
 from .model import session_options
@@ -169,15 +169,18 @@ def benchmark_postprocess(
     num_objects: int = 10,
     warmup: int = 20,
     runs: int = 500,
-    conf: float = 0.25,
-    iou: float = 0.45,
+    conf: float = DEFAULT_CONF,
+    iou: float = DEFAULT_IOU,
     pnp_method: str = "sqpnp",
     variants: int = 20,
+    max_per_class: int | None = None,
 ) -> BenchmarkResult:
     """Time decode + NMS + PnP alone on generated raw outputs with ``num_objects`` objects."""
     from .pnp import PnPSolver
 
-    post = PostProcessor(spec, conf, iou, PnPSolver(pnp_method))
+    post = PostProcessor(
+        spec, conf, iou, PnPSolver(pnp_method), DEFAULT_MAX_DETECTIONS, max_per_class
+    )
     K = spec.camera_matrix if spec.camera_matrix is not None else SYNTHETIC_K
     inputs = [synthetic_raw(spec, num_objects, seed=s, K=K) for s in range(variants)]
     found = []

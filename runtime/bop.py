@@ -12,28 +12,49 @@ Poses follow BOP: ``x_cam = R @ x_model + t`` with R row-major and t in mm.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from .errors import DatasetError
+from .camera import camera_from_dict
+from .errors import CameraError, DatasetError
+from .jsonio import is_json_number, number_array, read_json_file, read_text_file
 from .keypoints import box_keypoints
 from .ply import Mesh, read_ply
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")
+_BOX_KEYS = ("min_x", "min_y", "min_z", "size_x", "size_y", "size_z")
+ROTATION_TOLERANCE = 1e-2  # max |R R^T - I| of a ground-truth rotation (BOP stores ~6 digits)
 
 
 def read_json(path: Path) -> object:
     """Load a JSON file, raising DatasetError that names the file on any problem."""
-    try:
-        return json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise DatasetError(f"{path}: file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{path}: not valid JSON ({exc})") from None
+    return read_json_file(path, DatasetError)
+
+
+def _numbers(value: object, shape: tuple[int, ...], what: str, where: str) -> np.ndarray:
+    """``value`` (JSON numbers, flat or nested) as a finite float64 array of ``shape``."""
+    array = number_array(value)
+    if array is None or array.size != int(np.prod(shape)) or not np.isfinite(array).all():
+        size = int(np.prod(shape))
+        raise DatasetError(f"{where}: {what} must be {size} finite number{'s' * (size > 1)}")
+    return array.reshape(shape)
+
+
+def _id_key(key: str, where: str, what: str = "image id") -> int:
+    """An id from a JSON key ("0", "17", ...); DatasetError when it is no number."""
+    if not (key.isascii() and key.isdigit()):
+        raise DatasetError(f"{where}: key {key!r} is not an {what} (a number >= 0)")
+    return int(key)
+
+
+def _mapping(value: object, where: str) -> dict:
+    """A JSON object keyed by image id; DatasetError otherwise."""
+    if not isinstance(value, dict):
+        raise DatasetError(f"{where}: expected an object keyed by image id")
+    return value
 
 
 def orthonormalize(R: np.ndarray) -> np.ndarray:
@@ -86,30 +107,51 @@ class ObjectModel:
 def read_models_info(models_dir: str | Path) -> dict[int, ObjectModel]:
     """Objects of a BOP ``models/`` folder keyed by obj_id."""
     models_dir = Path(models_dir)
-    info = read_json(models_dir / "models_info.json")
+    info_path = models_dir / "models_info.json"
+    info = read_json(info_path)
     if not isinstance(info, dict) or not info:
-        raise DatasetError(f"{models_dir / 'models_info.json'}: expected a non-empty object")
+        raise DatasetError(f"{info_path}: expected a non-empty object")
     objects = {}
     for key, entry in info.items():
-        try:
-            obj_id = int(key)
-            box_min = np.array([entry["min_x"], entry["min_y"], entry["min_z"]], np.float64)
-            box_size = np.array([entry["size_x"], entry["size_y"], entry["size_z"]], np.float64)
-            diameter = float(entry["diameter"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DatasetError(
-                f"{models_dir / 'models_info.json'}: object {key!r} lacks diameter or box ({exc})"
-            ) from None
-        sym_d = [
-            np.array(s, np.float64).reshape(4, 4) for s in entry.get("symmetries_discrete", [])
-        ]
+        obj_id = _id_key(key, str(info_path), "object id")
+        objects[obj_id] = _object_model(obj_id, entry, f"{info_path}[{key}]")
         mesh_path = models_dir / f"obj_{obj_id:06d}.ply"
-        objects[obj_id] = ObjectModel(
-            obj_id, diameter, box_min, box_size, sym_d,
-            list(entry.get("symmetries_continuous", [])),
-            mesh_path if mesh_path.is_file() else None,
-        )  # fmt: skip
+        objects[obj_id].mesh_path = mesh_path if mesh_path.is_file() else None
     return objects
+
+
+def _object_model(obj_id: int, entry: object, where: str) -> ObjectModel:
+    """One ``models_info.json`` entry: diameter, box and symmetries, each checked."""
+    if not isinstance(entry, dict):
+        raise DatasetError(f"{where}: expected an object with diameter, min_x, ..., size_z")
+    try:
+        box = [entry[k] for k in _BOX_KEYS]
+        diameter = entry["diameter"]
+    except KeyError as exc:
+        raise DatasetError(f"{where}: lacks {exc.args[0]}") from None
+    box = _numbers(box, (6,), ", ".join(_BOX_KEYS), where)
+    diameter = _numbers(diameter, (1,), "diameter", where)[0]
+    if diameter <= 0 or (box[3:] < 0).any():
+        raise DatasetError(f"{where}: diameter must be positive and sizes >= 0 (mm)")
+    discrete = entry.get("symmetries_discrete", [])
+    continuous = entry.get("symmetries_continuous", [])
+    if not isinstance(discrete, list) or not isinstance(continuous, list):
+        raise DatasetError(f"{where}: symmetries_discrete/continuous must be lists")
+    sym_d = [_numbers(s, (4, 4), "a discrete symmetry", where) for s in discrete]
+    return ObjectModel(
+        obj_id, float(diameter), box[:3], box[3:], sym_d,
+        [_continuous_symmetry(s, where) for s in continuous],
+    )  # fmt: skip
+
+
+def _continuous_symmetry(value: object, where: str) -> dict:
+    """A continuous symmetry ``{"axis": 3 numbers, "offset": 3 numbers}``."""
+    if not isinstance(value, dict) or not {"axis", "offset"} <= value.keys():
+        raise DatasetError(f"{where}: a continuous symmetry needs axis and offset")
+    return {
+        "axis": _numbers(value["axis"], (3,), "a symmetry axis", where).tolist(),
+        "offset": _numbers(value["offset"], (3,), "a symmetry offset", where).tolist(),
+    }
 
 
 @dataclass
@@ -168,80 +210,100 @@ def _find_image(folder: Path, im_id: int) -> Path | None:
     return None
 
 
-def _gt_instances(gt_list: list, info_list: list | None, where: str) -> list[GroundTruth]:
-    instances = []
-    for inst, entry in enumerate(gt_list):
-        try:
-            R = orthonormalize(np.array(entry["cam_R_m2c"], np.float64).reshape(3, 3))
-            t = np.array(entry["cam_t_m2c"], np.float64).reshape(3)
-            obj_id = int(entry["obj_id"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DatasetError(f"{where}: instance {inst} is malformed ({exc})") from None
-        gt = GroundTruth(obj_id, R, t, inst=inst)
-        if info_list is not None and inst < len(info_list):
-            info = info_list[inst]
-            gt.bbox_obj = np.array(info.get("bbox_obj", [0, 0, -1, -1]), np.float64)
-            gt.bbox_visib = np.array(info.get("bbox_visib", [0, 0, -1, -1]), np.float64)
-            gt.visib_fract = float(info.get("visib_fract", 1.0))
-        instances.append(gt)
+def _gt_instance(entry: object, inst: int, where: str) -> GroundTruth:
+    """One ``scene_gt.json`` instance: obj_id, cam_R_m2c (9), cam_t_m2c (3 mm)."""
+    where = f"{where} instance {inst}"
+    if not isinstance(entry, dict) or not {"obj_id", "cam_R_m2c", "cam_t_m2c"} <= entry.keys():
+        raise DatasetError(f"{where}: expected an object with obj_id, cam_R_m2c, cam_t_m2c")
+    obj_id = entry["obj_id"]
+    if isinstance(obj_id, bool) or not isinstance(obj_id, int) or obj_id < 0:
+        raise DatasetError(f"{where}: obj_id must be an integer >= 0")
+    R = _numbers(entry["cam_R_m2c"], (3, 3), "cam_R_m2c", where)
+    if not np.allclose(R @ R.T, np.eye(3), atol=ROTATION_TOLERANCE):
+        raise DatasetError(f"{where}: cam_R_m2c is not a rotation matrix")
+    t = _numbers(entry["cam_t_m2c"], (3,), "cam_t_m2c", where)
+    return GroundTruth(obj_id, orthonormalize(R), t, inst=inst)
+
+
+def _add_info(gt: GroundTruth, info: object, where: str) -> None:
+    """Set boxes and visible fraction from one ``scene_gt_info.json`` instance."""
+    where = f"{where} instance {gt.inst}"
+    if not isinstance(info, dict):
+        raise DatasetError(f"{where}: expected an object with bbox_obj, bbox_visib, visib_fract")
+    gt.bbox_obj = _numbers(info.get("bbox_obj", [0, 0, -1, -1]), (4,), "bbox_obj", where)
+    gt.bbox_visib = _numbers(info.get("bbox_visib", [0, 0, -1, -1]), (4,), "bbox_visib", where)
+    visib = info.get("visib_fract", 1.0)
+    if not is_json_number(visib) or not 0.0 <= visib <= 1.0:
+        raise DatasetError(f"{where}: visib_fract must be a number from 0 to 1")
+    gt.visib_fract = float(visib)
+
+
+def _gt_instances(
+    gt_list: object, info_list: object, where: str, info_where: str
+) -> list[GroundTruth]:
+    """The instances of one image (``scene_gt`` list, optional ``scene_gt_info`` list)."""
+    if not isinstance(gt_list, list):
+        raise DatasetError(f"{where}: expected a list of instances")
+    if info_list is not None and not isinstance(info_list, list):
+        raise DatasetError(f"{info_where}: expected a list of instances")
+    instances = [_gt_instance(entry, inst, where) for inst, entry in enumerate(gt_list)]
+    for gt, info in zip(instances, info_list or [], strict=False):
+        _add_info(gt, info, info_where)
     return instances
+
+
+def _scene_camera(cams: dict, key: str, default_K: np.ndarray | None, where: str) -> np.ndarray:
+    """K of one image: its ``scene_camera.json`` entry, else the dataset's camera.json."""
+    if key in cams:
+        try:
+            return camera_from_dict(cams[key], f"{where}[{key}]")
+        except CameraError as exc:
+            raise DatasetError(str(exc)) from None
+    if default_K is not None:
+        return default_K
+    raise DatasetError(f"{where}: no camera for image {key} and no camera.json")
 
 
 def read_scene(scene_dir: str | Path, default_K: np.ndarray | None = None) -> list[Frame]:
     """All annotated frames of one BOP scene folder, sorted by image id."""
     scene_dir = Path(scene_dir)
-    gt_all = read_json(scene_dir / "scene_gt.json")
-    cams = (
-        read_json(scene_dir / "scene_camera.json")
-        if (scene_dir / "scene_camera.json").is_file()
-        else {}
-    )
-    info_path = scene_dir / "scene_gt_info.json"
-    infos = read_json(info_path) if info_path.is_file() else {}
-    try:
-        scene_id = int(scene_dir.name)
-    except ValueError:
-        raise DatasetError(f"{scene_dir}: a BOP scene folder is named by its number") from None
+    if not (scene_dir.name.isascii() and scene_dir.name.isdigit()):
+        raise DatasetError(f"{scene_dir}: a BOP scene folder is named by its number")
+    gt_path = scene_dir / "scene_gt.json"
+    cam_path, info_path = scene_dir / "scene_camera.json", scene_dir / "scene_gt_info.json"
+    gt_all = _mapping(read_json(gt_path), str(gt_path))
+    cams = _mapping(read_json(cam_path), str(cam_path)) if cam_path.is_file() else {}
+    infos = _mapping(read_json(info_path), str(info_path)) if info_path.is_file() else {}
     frames = []
-    for key in sorted(gt_all, key=int):
-        im_id = int(key)
+    for im_id, key in sorted((_id_key(k, str(gt_path)), k) for k in gt_all):
         rgb = _find_image(scene_dir / "rgb", im_id)
         if rgb is None:
             raise DatasetError(f"{scene_dir / 'rgb'}: no image for id {im_id}")
-        if key in cams:
-            K = np.array(cams[key]["cam_K"], np.float64).reshape(3, 3)
-        elif default_K is not None:
-            K = default_K
-        else:
-            raise DatasetError(f"{scene_dir}: no camera for image {im_id} and no camera.json")
-        gts = _gt_instances(gt_all[key], infos.get(key), f"{scene_dir / 'scene_gt.json'}[{key}]")
-        frames.append(Frame(scene_id, im_id, rgb, K, gts, scene_dir))
+        K = _scene_camera(cams, key, default_K, str(cam_path))
+        gts = _gt_instances(gt_all[key], infos.get(key), f"{gt_path}[{key}]", f"{info_path}[{key}]")
+        frames.append(Frame(int(scene_dir.name), im_id, rgb, K, gts, scene_dir))
     return frames
 
 
 def read_camera_json(path: str | Path) -> np.ndarray:
-    """K (3, 3) from a BOP ``camera.json`` (fx, fy, cx, cy)."""
-    cam = read_json(Path(path))
+    """K (3, 3) from a BOP ``camera.json`` (fx, fy, cx, cy; any form ``camera`` reads)."""
     try:
-        return np.array(
-            [[cam["fx"], 0, cam["cx"]], [0, cam["fy"], cam["cy"]], [0, 0, 1]], np.float64
-        )
-    except (KeyError, TypeError) as exc:
-        raise DatasetError(f"{path}: camera.json lacks fx, fy, cx or cy ({exc})") from None
+        return camera_from_dict(read_json(Path(path)), str(path))
+    except CameraError as exc:
+        raise DatasetError(str(exc)) from None
 
 
 def read_split_file(path: str | Path) -> list[tuple[int, int]]:
     """(scene_id, im_id) pairs from a split file of ``SCENE/IMAGE_ID`` lines."""
     pairs = []
-    for n, line in enumerate(Path(path).read_text().splitlines(), 1):
+    for n, line in enumerate(read_text_file(path, DatasetError).splitlines(), 1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
-        try:
-            scene, image = line.split("/")
-            pairs.append((int(scene), int(image)))
-        except ValueError:
-            raise DatasetError(f"{path}:{n}: expected SCENE/IMAGE_ID, got {line!r}") from None
+        scene, _, image = line.partition("/")
+        if not all(v.isascii() and v.isdigit() for v in (scene, image)):
+            raise DatasetError(f"{path}:{n}: expected SCENE/IMAGE_ID, got {line[:60]!r}")
+        pairs.append((int(scene), int(image)))
     return pairs
 
 
@@ -268,6 +330,11 @@ class BopDataset:
             raise DatasetError(f"{self.root}: dataset folder not found")
         self.objects = read_models_info(Path(models_dir) if models_dir else self.root / "models")
         self.split_dir = self.root / (split or self._find_split())
+        if not self.split_dir.is_dir():
+            raise DatasetError(
+                f"{self.split_dir}: split folder not found (splits here: "
+                f"{', '.join(self._splits()) or 'none'})"
+            )
         camera_json = self.root / "camera.json"
         default_K = read_camera_json(camera_json) if camera_json.is_file() else None
         scenes = sorted(p for p in self.split_dir.iterdir() if (p / "scene_gt.json").is_file())
@@ -277,12 +344,16 @@ class BopDataset:
         if split_file is not None:
             self.frames = self._select(read_split_file(split_file), split_file)
 
-    def _find_split(self) -> str:
-        candidates = sorted(
+    def _splits(self) -> list[str]:
+        """Names of the root's folders that hold scene folders with ``scene_gt.json``."""
+        return sorted(
             p.name for p in self.root.iterdir()
             if p.is_dir()
             and any((s / "scene_gt.json").is_file() for s in p.iterdir() if s.is_dir())
         )  # fmt: skip
+
+    def _find_split(self) -> str:
+        candidates = self._splits()
         if len(candidates) != 1:
             raise DatasetError(
                 f"{self.root}: cannot tell which split to read (found {candidates or 'none'}); "

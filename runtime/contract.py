@@ -1,23 +1,26 @@
 """The bislim6d ONNX model contract: what a model file must be for the runtime to load it.
 
-This module is the single source of truth; ``docs/model_format.md`` explains it in prose.
+This module is the single source of truth for both halves (the runtime and the torch
+side import it); ``docs/model_format.md`` explains it in prose.
 
 Input ``images``: float32 (B, 3, H, W), RGB, values in [0, 1] (uint8 / 255), the image
 letterboxed into (H, W): scaled by ``min(H/h, W/w)`` keeping aspect ratio, centred, the
-border filled with ``pad_value`` (grey 114 / 255 after scaling).
+border filled with ``pad_value`` (grey 114 / 255 after scaling); ``letterbox.input_tensor``
+is the one implementation of the scaling.
 
 Output ``raw``: float32 (B, N, 19 + C), pre-activation head values of every predictor
 of every scale. Predictors are ordered by scale (``strides`` in the given order), then
-grid row, grid column, anchor. Per predictor, with (cx, cy) its grid cell, s its stride
-and (aw, ah) its anchor size in strides (1, 1 without anchors):
+grid row, grid column, anchor. Per predictor, with (cx, cy) its grid cell (cx the column,
+cy the row), s its stride and (aw, ah) its anchor size in strides (1, 1 without anchors):
 
 * channels 0, 1: centroid  x = (2 sigmoid(r0) - 0.5 + cx) s,  y = (2 sigmoid(r1) - 0.5 + cy) s
 * channels 2k, 2k+1 (k = 1..8): corner k  x = (r_2k aw + cx) s,  y = (r_2k+1 ah + cy) s
-* channel 18: objectness confidence, sigmoid(r18)
-* channels 19..19+C-1: per-class probability, sigmoid(r)
+* channel 18 (``CONF_CHANNEL``): objectness confidence, sigmoid(r18)
+* channels 19..19+C-1 (from ``CLASS_CHANNEL``): per-class probability, sigmoid(r)
 
-Keypoints are in letterboxed input pixels; the class-specific score is confidence times
-class probability.
+Keypoints are in letterboxed input pixels; the score of a predictor is
+``sigmoid(r18) * max_c sigmoid(r_19+c)`` for its best class c. A predictor with any
+non-finite value is no candidate.
 
 Metadata (ONNX ``metadata_props``, every value a JSON string): see ``ModelSpec``.
 """
@@ -29,14 +32,28 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from .camera import camera_problem
 from .errors import ModelFormatError
+from .jsonio import parse_json
 from .keypoints import KEYPOINT_ORDER, NUM_KEYPOINTS
+from .metadata import FIELDS, FieldError, parse_field, short_json
 
 FORMAT_VERSION = 1
 INPUT_NAME = "images"
 OUTPUT_NAME = "raw"
-NUM_BOX_CHANNELS = 2 * NUM_KEYPOINTS + 1  # 18 keypoint coordinates + confidence
+NUM_KEYPOINT_CHANNELS = 2 * NUM_KEYPOINTS  # channels 0..17: x, y of the 9 keypoints
+CONF_CHANNEL = NUM_KEYPOINT_CHANNELS  # 18: objectness
+CLASS_CHANNEL = CONF_CHANNEL + 1  # 19: the first class channel
+NUM_BOX_CHANNELS = CLASS_CHANNEL  # 19 channels before the C class channels
 DEFAULT_PAD_VALUE = 114  # letterbox border, grey
+
+#: Post-processing defaults of every entry point (CLI, ``PoseEstimator``, benchmark).
+DEFAULT_CONF = 0.25  # class-specific score threshold
+DEFAULT_IOU = 0.45  # NMS IoU threshold on keypoint boxes
+DEFAULT_MAX_DETECTIONS = 100  # per image
+
+MAX_INPUT_SIDE = 16384  # px; larger inputs are refused
+MAX_PREDICTORS = 5_000_000  # rows of ``raw``; more would not fit the runtime's tables
 
 _REQUIRED = (
     "bislim6d_format", "class_names", "obj_ids", "keypoints_3d", "diameters", "symmetric",
@@ -50,13 +67,14 @@ class ModelSpec:
 
     Attributes:
         class_names: C names.
-        obj_ids: C BOP object ids.
+        obj_ids: C distinct BOP object ids (integers >= 0).
         keypoints_3d: (C, 9, 3) mm, control points of each class in the model frame.
-        diameters: (C,) mm.
+        diameters: (C,) mm, positive.
         symmetric: C flags; True means ADD-S is the right metric.
-        input_size: (H, W) px of the network input, multiples of the largest stride.
+        input_size: (H, W) px of the network input, multiples of every stride.
         strides: strides of the heads, in output order.
-        anchors: per stride, A anchor sizes (w, h) in px; None for one anchor-free predictor.
+        anchors: per stride, the same number A of anchor sizes (w, h) px; None for one
+            anchor-free predictor per cell.
         pad_value: letterbox border value (0..255, same on all channels).
         camera_matrix: (3, 3) default intrinsics, or None.
         training: free-form description of how the model was trained.
@@ -82,12 +100,13 @@ class ModelSpec:
 
     @property
     def num_anchors(self) -> int:
+        """A, predictors per grid cell (the same at every stride)."""
         return 1 if self.anchors is None else len(self.anchors[0])
 
     @property
     def num_channels(self) -> int:
         """Values per predictor in ``raw``: 19 + C."""
-        return NUM_BOX_CHANNELS + self.num_classes
+        return CLASS_CHANNEL + self.num_classes
 
     @property
     def num_predictors(self) -> int:
@@ -107,50 +126,109 @@ class ModelSpec:
 
     @classmethod
     def from_metadata(cls, metadata: dict[str, str], source: str = "model") -> ModelSpec:
-        """Parse and validate metadata; raise ModelFormatError naming what is wrong."""
+        """Parse and validate metadata; raise ModelFormatError naming the model and field."""
         missing = [k for k in _REQUIRED if k not in metadata]
         if missing:
             raise ModelFormatError(
                 f"{source}: not a bislim6d model, metadata lacks {', '.join(missing)}"
             )
-        try:
-            values = {k: json.loads(v) for k, v in metadata.items() if k in _FIELDS}
-        except json.JSONDecodeError as exc:
-            raise ModelFormatError(f"{source}: metadata is not valid JSON ({exc})") from None
-        version = json.loads(metadata["bislim6d_format"])
-        if version != FORMAT_VERSION:
-            raise ModelFormatError(
-                f"{source}: model format {version}, this runtime reads {FORMAT_VERSION}"
-            )
+        _check_format(_decode(metadata, "bislim6d_format", source), source)
+        values = {}
+        for key in FIELDS & metadata.keys():
+            try:
+                values[key] = parse_field(key, _decode(metadata, key, source))
+            except FieldError as exc:
+                raise ModelFormatError(
+                    f"{source}: invalid bislim6d metadata: {key} {exc}"
+                ) from None
         spec = cls(**values)
-        spec.keypoints_3d = np.asarray(spec.keypoints_3d, np.float64)
-        spec.diameters = np.asarray(spec.diameters, np.float64)
-        spec.input_size = tuple(int(v) for v in spec.input_size)
-        if spec.camera_matrix is not None:
-            spec.camera_matrix = np.asarray(spec.camera_matrix, np.float64)
         spec.validate(source)
         return spec
 
     def validate(self, source: str = "model") -> None:
-        """Check internal consistency; raise ModelFormatError with the first problem."""
-        C = self.num_classes
-        problems = []
-        if C == 0:
-            problems.append("no classes")
-        if len(self.obj_ids) != C or len(self.symmetric) != C or len(self.diameters) != C:
-            problems.append("class_names, obj_ids, diameters and symmetric differ in length")
-        if self.keypoints_3d.shape != (C, NUM_KEYPOINTS, 3):
-            problems.append(f"keypoints_3d has shape {self.keypoints_3d.shape}, want ({C}, 9, 3)")
+        """Check value ranges and consistency; raise ModelFormatError listing the problems."""
+        problems = self._class_problems() + self._geometry_problems()
         if self.keypoint_order != KEYPOINT_ORDER:
-            problems.append(f"keypoint order {self.keypoint_order!r} is not {KEYPOINT_ORDER!r}")
-        if any(v % max(self.strides) for v in self.input_size):
-            problems.append(f"input size {self.input_size} not a multiple of {max(self.strides)}")
-        if self.anchors is not None and len(self.anchors) != len(self.strides):
-            problems.append("anchors must list one set per stride")
-        if self.camera_matrix is not None and self.camera_matrix.shape != (3, 3):
-            problems.append("camera_matrix must be 3x3")
+            problems.append(f"keypoint_order {self.keypoint_order!r} is not {KEYPOINT_ORDER!r}")
+        if not (_is_int(self.pad_value) and 0 <= self.pad_value <= 255):
+            problems.append(f"pad_value must be an integer 0..255, got {self.pad_value!r}")
+        if self.camera_matrix is not None:
+            problem = camera_problem(np.asarray(self.camera_matrix, np.float64))
+            if problem is not None:
+                problems.append(f"camera_matrix: {problem}")
         if problems:
             raise ModelFormatError(f"{source}: invalid bislim6d metadata: {'; '.join(problems)}")
 
+    def _class_problems(self) -> list[str]:
+        """Problems of the per-class fields: counts, shapes, finite and positive values."""
+        C = self.num_classes
+        if C == 0:
+            return ["class_names: no classes"]
+        problems = []
+        if not (len(self.obj_ids) == len(self.symmetric) == len(self.diameters) == C):
+            problems.append("class_names, obj_ids, diameters and symmetric differ in length")
+        if len(set(self.obj_ids)) != len(self.obj_ids) or min(self.obj_ids, default=0) < 0:
+            problems.append(f"obj_ids must be distinct integers >= 0, got {list(self.obj_ids)}")
+        keypoints = np.asarray(self.keypoints_3d, np.float64)
+        if keypoints.shape != (C, NUM_KEYPOINTS, 3):
+            problems.append(f"keypoints_3d has shape {keypoints.shape}, want ({C}, 9, 3)")
+        elif not np.isfinite(keypoints).all():
+            problems.append("keypoints_3d holds non-finite numbers")
+        diameters = np.asarray(self.diameters, np.float64)
+        if not (np.isfinite(diameters).all() and (diameters > 0).all()):
+            problems.append(f"diameters must be positive mm, got {diameters.tolist()}")
+        return problems
 
-_FIELDS = set(ModelSpec.__dataclass_fields__)
+    def _geometry_problems(self) -> list[str]:
+        """Problems of input_size, strides and anchors (checked in that order)."""
+        size, strides = list(self.input_size), list(self.strides)
+        if len(size) != 2 or not all(_is_int(v) and 0 < v <= MAX_INPUT_SIDE for v in size):
+            return [f"input_size must be [H, W] of 1..{MAX_INPUT_SIDE} px, got {size}"]
+        if not strides or not all(_is_int(s) and s > 0 for s in strides):
+            return [f"strides must be positive integers, got {strides}"]
+        if any(v % s for v in size for s in strides):
+            return [f"input_size {size} is not a multiple of every stride {strides}"]
+        problems = self._anchor_problems()
+        if not problems and self.num_predictors > MAX_PREDICTORS:
+            problems.append(
+                f"input_size {size} and strides {strides} make {self.num_predictors} "
+                f"predictors, more than the {MAX_PREDICTORS} this runtime accepts"
+            )
+        return problems
+
+    def _anchor_problems(self) -> list[str]:
+        """The anchor rule: one list per stride, each of the same count A of positive (w, h)."""
+        if self.anchors is None:
+            return []
+        counts = [len(level) for level in self.anchors]
+        if len(counts) != len(self.strides) or len(set(counts)) != 1 or counts[0] == 0:
+            return [
+                f"anchors must list, for each of the {len(self.strides)} strides, the same "
+                f"number of [w, h] sizes, got {counts} per stride"
+            ]
+        try:
+            sizes = np.asarray(self.anchors, np.float64)
+        except (TypeError, ValueError):
+            sizes = np.zeros(0)
+        if sizes.shape[-1:] != (2,) or not (np.isfinite(sizes).all() and (sizes > 0).all()):
+            return [f"anchors must be positive finite [w, h] px, got {short_json(self.anchors)}"]
+        return []
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _decode(metadata: dict[str, str], key: str, source: str) -> object:
+    """The JSON value of one metadata entry; ModelFormatError naming the key otherwise."""
+    return parse_json(metadata[key], f"{source}: metadata {key}", ModelFormatError)
+
+
+def _check_format(version: object, source: str) -> None:
+    """Accept format 1 written as the JSON number 1 (what ``to_metadata`` writes) or "1"."""
+    if isinstance(version, bool) or version not in (FORMAT_VERSION, str(FORMAT_VERSION)):
+        raise ModelFormatError(
+            f"{source}: bislim6d_format is {short_json(version)}; this runtime reads format "
+            f"{FORMAT_VERSION} (the JSON number {FORMAT_VERSION} or the string "
+            f'"{FORMAT_VERSION}")'
+        )

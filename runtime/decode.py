@@ -2,7 +2,8 @@
 
 Only predictors whose class-specific score passes the threshold are decoded: the score is
 at most the objectness, so a comparison of the objectness logit with ``logit(conf)``
-discards nearly all predictors before any sigmoid is taken.
+discards nearly all predictors before any sigmoid is taken. Of the rest, a predictor with
+any non-finite value (a NaN or an infinity from a broken model) is dropped.
 """
 
 from __future__ import annotations
@@ -12,10 +13,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .contract import NUM_BOX_CHANNELS, ModelSpec
+from .contract import CLASS_CHANNEL, CONF_CHANNEL, NUM_KEYPOINT_CHANNELS, ModelSpec
 from .keypoints import NUM_KEYPOINTS
-
-CONF_CHANNEL = NUM_BOX_CHANNELS - 1  # 18
 
 
 @dataclass(frozen=True)
@@ -101,7 +100,8 @@ class Candidates:
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-x))
+    with np.errstate(over="ignore"):  # exp(-x) = inf for x << 0 gives the right 0
+        return 1.0 / (1.0 + np.exp(-x))
 
 
 def _logit(p: float) -> float:
@@ -126,13 +126,16 @@ def decode(
     Returns:
         The surviving candidates, keypoints decoded only for them.
     """
-    if raw.ndim != 2 or raw.shape[0] != tables.num_predictors or raw.shape[1] <= CONF_CHANNEL + 1:
+    if raw.ndim != 2 or raw.shape[0] != tables.num_predictors or raw.shape[1] <= CLASS_CHANNEL:
         raise ValueError(
             f"raw output has shape {raw.shape}, expected ({tables.num_predictors}, 19 + C)"
         )
     rows = np.flatnonzero(raw[:, CONF_CHANNEL] >= _logit(conf))
     selected = raw[rows].astype(np.float64)
-    class_logits = selected[:, CONF_CHANNEL + 1 :]
+    finite = np.isfinite(selected).all(axis=1)
+    if not finite.all():
+        rows, selected = rows[finite], selected[finite]
+    class_logits = selected[:, CLASS_CHANNEL:]
     class_ids = np.argmax(class_logits, axis=1)
     best_logit = np.take_along_axis(class_logits, class_ids[:, None], axis=1)[:, 0]
     scores = _sigmoid(selected[:, CONF_CHANNEL]) * _sigmoid(best_logit)
@@ -140,7 +143,7 @@ def decode(
     if len(passed) > max_candidates:
         passed = passed[np.argsort(-scores[passed], kind="stable")[:max_candidates]]
     rows, selected = rows[passed], selected[passed]
-    offsets = selected[:, : 2 * NUM_KEYPOINTS].reshape(-1, NUM_KEYPOINTS, 2)
+    offsets = selected[:, :NUM_KEYPOINT_CHANNELS].reshape(-1, NUM_KEYPOINTS, 2)
     cells = tables.cells[rows][:, None, :]
     keypoints = offsets * tables.anchors[rows][:, None, :] + cells
     keypoints[:, 0] = 2.0 * _sigmoid(offsets[:, 0]) - 0.5 + cells[:, 0]

@@ -21,3 +21,7 @@ class DatasetError(Bislim6dError):
 
 class ImageReadError(Bislim6dError):
     """An image file that could not be decoded."""
+
+
+class OptionError(Bislim6dError, ValueError):
+    """An option value out of its range (a threshold that is NaN, a count below 1, ...)."""

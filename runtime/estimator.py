@@ -2,21 +2,23 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from . import checks
 from .camera import check_camera, load_camera
-from .contract import INPUT_NAME, OUTPUT_NAME
+from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, INPUT_NAME, OUTPUT_NAME
 from .detection import Detection
 from .errors import CameraError, ModelFormatError
 from .image import to_bgr8
 from .letterbox import Letterbox, input_tensor
 from .model import load_model
 from .pnp import PnPSolver
-from .postprocess import PostProcessor
+from .postprocess import PostProcessor, Timings
 
 STAGES = ("preprocess", "inference", "postprocess", "pnp")
 #: Test-time augmentation: (dx, dy) input px by which each pass shifts the image in its
@@ -33,16 +35,21 @@ class PoseEstimator:
         model_path: a bislim6d ONNX model (validated on load, ModelFormatError otherwise).
         camera: intrinsics K (3, 3) or a camera JSON file; default: the model's
             ``camera_matrix``. Each call may pass its own.
-        conf: class-specific score threshold.
-        iou: NMS IoU threshold.
-        threads: onnxruntime intra-op threads, default ``os.cpu_count()``.
+        conf: class-specific score threshold, in [0, 1].
+        iou: NMS IoU threshold, in [0, 1].
+        threads: onnxruntime intra-op threads (1..``model.MAX_THREADS``), default
+            ``os.cpu_count()``.
         pnp: PnP method, one of ``pnp.PNP_METHODS``.
         refine: refine each pose with ``solvePnPRefineLM``.
-        max_detections: at most this many detections per image.
+        max_detections: at most this many detections per image (>= 1).
         tta: test-time augmentation: run the network on the image shifted by each of
             ``TTA_SHIFTS`` and fuse all passes' candidates in one NMS (about
             ``len(TTA_SHIFTS)`` times the preprocess and inference time).
+        max_per_class: at most this many detections of each class per image (the
+            best-scoring after NMS); None (default) for no limit.
 
+    Options out of range raise ``OptionError`` (a ValueError), bad cameras ``CameraError``.
+    One estimator may be called from several threads; ``last_timings`` is per thread.
     OpenCV's own thread pool is set to one thread (``cv2.setNumThreads(1)``, process-wide)
     so that it does not compete with onnxruntime's threads.
 
@@ -58,28 +65,35 @@ class PoseEstimator:
         self,
         model_path: str | Path,
         camera: np.ndarray | str | Path | None = None,
-        conf: float = 0.25,
-        iou: float = 0.45,
+        conf: float = DEFAULT_CONF,
+        iou: float = DEFAULT_IOU,
         threads: int | None = None,
         pnp: str = "sqpnp",
         refine: bool = False,
-        max_detections: int = 100,
+        max_detections: int = DEFAULT_MAX_DETECTIONS,
         tta: bool = False,
+        max_per_class: int | None = None,
     ) -> None:
+        solver = PnPSolver(pnp, checks.flag("refine", refine))
+        self.shifts = TTA_SHIFTS if checks.flag("tta", tta) else NO_SHIFT
         cv2.setNumThreads(1)
         self.model_path = Path(model_path)
         self.session, self.spec = load_model(model_path, threads)
         if isinstance(camera, (str, Path)):
             self.camera = load_camera(camera)
         elif camera is not None:
-            self.camera = check_camera(camera)
+            self.camera = check_camera(camera, "camera")
         else:
             self.camera = self.spec.camera_matrix
         self.postprocessor = PostProcessor(
-            self.spec, conf, iou, PnPSolver(pnp, refine), max_detections
+            self.spec, conf, iou, solver, max_detections, max_per_class
         )
-        self.shifts = TTA_SHIFTS if tta else NO_SHIFT
-        self.last_timings: dict[str, float] = {}
+        self._local = threading.local()
+
+    @property
+    def last_timings(self) -> Timings:
+        """ms per stage of this thread's last call: preprocess, inference, postprocess, pnp."""
+        return getattr(self._local, "timings", {})
 
     def preprocess(self, image: np.ndarray) -> tuple[np.ndarray, Letterbox]:
         """Image (any form ``to_bgr8`` takes) -> input (1, 3, H, W) float32, and its letterbox."""
@@ -109,12 +123,13 @@ class PoseEstimator:
 
         Args:
             image: the image.
-            camera: K (3, 3) of this image; default the estimator's camera.
+            camera: K (3, 3) of this image (checked like the estimator's); default the
+                estimator's camera.
 
-        Sets ``last_timings``: ms for preprocess, inference (both summed over the TTA
-        passes), postprocess, pnp.
+        Sets this thread's ``last_timings``: ms for preprocess, inference (both summed over
+        the TTA passes), postprocess, pnp.
         """
-        K = self.camera if camera is None else np.asarray(camera, np.float64)
+        K = self.camera if camera is None else check_camera(camera, "camera")
         if K is None:
             raise CameraError(
                 f"{self.model_path}: no camera intrinsics: the model has no default camera_matrix; "
@@ -125,10 +140,10 @@ class PoseEstimator:
         preprocessed = time.perf_counter()
         passes = [(self.infer(tensor), letterbox) for tensor, letterbox in inputs]
         inferred = time.perf_counter()
-        detections = self.postprocessor.fuse(passes, K)
-        self.last_timings = {
+        detections, post_timings = self.postprocessor.timed(passes, K)
+        self._local.timings = {
             "preprocess": 1e3 * (preprocessed - start),
             "inference": 1e3 * (inferred - preprocessed),
-            **self.postprocessor.last_timings,
+            **post_timings,
         }
         return detections

@@ -36,17 +36,18 @@ Targets = dict[FrameKey, dict[int, int]]  # frame -> obj_id -> instance count
 
 
 def read_targets(path: str | Path) -> Targets:
-    """BOP test targets: a list of {scene_id, im_id, obj_id, inst_count}."""
+    """BOP test targets: a list of {scene_id, im_id, obj_id, inst_count} (integers >= 0)."""
     entries = read_json(Path(path))
+    keys = ("scene_id", "im_id", "obj_id", "inst_count")
+    if not isinstance(entries, list):
+        raise DatasetError(f"{path}: expected a list of {{{', '.join(keys)}}} objects")
     targets: Targets = {}
-    try:
-        for entry in entries:
-            frame = (int(entry["scene_id"]), int(entry["im_id"]))
-            targets.setdefault(frame, {})[int(entry["obj_id"])] = int(entry["inst_count"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise DatasetError(
-            f"{path}: expected a list of scene_id, im_id, obj_id, inst_count ({exc})"
-        ) from None
+    for n, entry in enumerate(entries):
+        values = [entry.get(k) for k in keys] if isinstance(entry, dict) else [None]
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in values):
+            raise DatasetError(f"{path}: entry {n} must hold integers >= 0 {', '.join(keys)}")
+        scene_id, im_id, obj_id, count = values
+        targets.setdefault((scene_id, im_id), {})[obj_id] = count
     return targets
 
 

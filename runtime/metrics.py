@@ -1,20 +1,23 @@
-"""Pose error metrics (REFERENCE.md section 6), numpy only; reusable by the torch side.
+"""Pose error metrics, numpy and OpenCV only; reusable by the torch side.
 
 Poses map model points to the camera: ``x_cam = R @ x + t`` (R (3, 3), t (3,) mm).
 ``points`` are the model's vertices (N, 3) mm (BOP ``models_eval`` meshes when available).
 
-* 2D projection error: mean pixel distance between the points projected with the
-  estimated and with the true pose; correct when <= 5 px.
-* ADD: mean 3D distance between the points under both poses; correct when <= 0.1 diameter.
-* ADD-S (objects with symmetries): mean over the true-posed points of the distance to the
-  nearest estimated-posed point.
+* 2D projection error (Brachmann et al., CVPR 2016): mean pixel distance between the
+  points projected with the estimated and with the true pose; correct when <= 5 px.
+* ADD (Hinterstoisser et al., ACCV 2012): mean 3D distance between the points under both
+  poses; correct when <= 0.1 diameter.
+* ADD-S (same paper; objects with symmetries): mean over the true-posed points of the
+  distance to the nearest estimated-posed point, found exactly with a k-d tree.
 * ADD(-S): ADD-S for symmetric objects, ADD otherwise.
-* 5cm5deg: translation error (Euclidean, mm) <= 50 and rotation error <= 5 degrees, the
-  rotation error being the angle of ``R_est^T R_gt`` after re-orthonormalising both.
+* 5cm5deg (Shotton et al., CVPR 2013): translation error (Euclidean, mm) <= 50 and
+  rotation error <= 5 degrees, the rotation error being the angle of ``R_est^T R_gt``
+  after re-orthonormalising both.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from .bop import orthonormalize
@@ -24,7 +27,8 @@ PROJECTION_THRESHOLD_PX = 5.0
 ADD_THRESHOLD_DIAMETER = 0.1
 TRANSLATION_THRESHOLD_MM = 50.0
 ROTATION_THRESHOLD_DEG = 5.0
-_NN_CHUNK = 1024  # rows of the distance matrix computed at once (bounds memory)
+#: FLANN's single k-d tree (exact search: it ignores ``checks``, and ``eps`` stays 0).
+_KDTREE_SINGLE = {"algorithm": 4, "leaf_max_size": 10}
 
 
 def transform(points: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -44,20 +48,28 @@ def add_error(points, R_est, t_est, R_gt, t_gt) -> float:
     return float(np.mean(np.linalg.norm(diff, axis=1)))
 
 
+def nearest_distances(queries: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Distance (mm) from each query (M, 3) to its nearest point of ``points`` (N, 3): (M,).
+
+    Exact: FLANN's single k-d tree (OpenCV) finds each nearest point in float32, and the
+    distance to it is computed again in float64.
+    """
+    points = np.ascontiguousarray(points, np.float64)
+    queries = np.ascontiguousarray(queries, np.float64)
+    index = cv2.flann_Index(points.astype(np.float32), _KDTREE_SINGLE)
+    nearest, _ = index.knnSearch(queries.astype(np.float32), 1)
+    return np.linalg.norm(queries - points[nearest[:, 0]], axis=1)
+
+
 def adds_error(points, R_est, t_est, R_gt, t_gt) -> float:
     """ADD-S: mean over true-posed points of the distance (mm) to the nearest estimated-posed point.
 
-    Brute force nearest neighbour in chunks via |a - b|^2 = |a|^2 + |b|^2 - 2 a.b.
+    Both point sets are taken relative to ``t_est`` (coordinates of the object's size,
+    where float32 search is precise).
     """
-    est = transform(points, R_est, t_est)
-    gt = transform(points, R_gt, t_gt)
-    est_sq = np.einsum("ij,ij->i", est, est)
-    nearest = np.empty(len(gt))
-    for start in range(0, len(gt), _NN_CHUNK):
-        block = gt[start : start + _NN_CHUNK]
-        d2 = np.einsum("ij,ij->i", block, block)[:, None] + est_sq[None, :] - 2.0 * block @ est.T
-        nearest[start : start + len(block)] = np.sqrt(np.clip(d2.min(axis=1), 0.0, None))
-    return float(np.mean(nearest))
+    est = transform(points, R_est, np.zeros(3))
+    gt = transform(points, R_gt, np.reshape(t_gt, 3) - np.reshape(t_est, 3))
+    return float(np.mean(nearest_distances(gt, est)))
 
 
 def add_s_error(points, R_est, t_est, R_gt, t_gt, symmetric: bool) -> float:

@@ -7,14 +7,19 @@ from pathlib import Path
 
 import onnxruntime as ort
 
+from . import checks
 from .contract import INPUT_NAME, OUTPUT_NAME, ModelSpec
 from .errors import ModelFormatError
 
+MAX_THREADS = 1024  # onnxruntime intra-op threads
+
 
 def session_options(threads: int | None = None) -> ort.SessionOptions:
-    """CPU options: ``threads`` intra-op threads (default all cores), sequential, ENABLE_ALL."""
+    """CPU options: ``threads`` intra-op threads (1..MAX_THREADS, default all cores),
+    sequential, ENABLE_ALL; OptionError for a bad thread count."""
+    threads = checks.optional_count("threads", threads, MAX_THREADS)
     options = ort.SessionOptions()
-    options.intra_op_num_threads = int(threads or os.cpu_count() or 1)
+    options.intra_op_num_threads = threads or os.cpu_count() or 1
     options.inter_op_num_threads = 1
     options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
@@ -30,12 +35,13 @@ def load_model(
     Returns:
         The onnxruntime session and the model's metadata.
     """
+    options = session_options(threads)
     path = Path(path)
     if not path.is_file():
         raise ModelFormatError(f"{path}: model file not found")
     try:
         session = ort.InferenceSession(
-            str(path), sess_options=session_options(threads), providers=["CPUExecutionProvider"]
+            str(path), sess_options=options, providers=["CPUExecutionProvider"]
         )
     except Exception as exc:  # onnxruntime raises several unrelated exception types
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

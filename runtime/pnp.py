@@ -1,8 +1,10 @@
 """Pose from 2D-3D keypoint correspondences with OpenCV's PnP solvers.
 
-Methods: ``sqpnp`` (default; never failed in the measurements of REFERENCE.md section 5),
-``epnp``, ``iterative`` (Levenberg-Marquardt from OpenCV's own initialisation; can fail
-without a guess) and ``ransac`` (EPnP inside RANSAC, then SQPnP on the inliers). Any of them
+Methods: ``sqpnp`` (default; Terzakis and Lourakis, ECCV 2020: on this project's machine it
+never failed on 500 random poses with 1.5 px keypoint noise), ``epnp`` (Lepetit et al., IJCV
+2009; never failed either), ``iterative`` (Levenberg-Marquardt from OpenCV's own
+initialisation; off by more than 20 degrees in 23 of the 500 without a guess) and
+``ransac`` (EPnP inside RANSAC, then SQPnP on the inliers). Any of them
 can be followed by ``solvePnPRefineLM``. Degenerate input (non-finite or collapsed
 keypoints) and implausible output (object behind the camera, non-finite pose) give a
 result with ``ok=False`` instead of an exception.

@@ -1,6 +1,7 @@
 """Necks that fuse backbone maps (P3, P4, P5) into three output maps for the heads.
 
-* ``BiFPNNeck``: BiFPN topology with fast normalised fusion (REFERENCE.md section 3):
+* ``BiFPNNeck``: BiFPN topology with fast normalised fusion (Tan et al., "EfficientDet",
+  CVPR 2020):
   P4td = F(P4, up(P5)); P3out = F(P3, up(P4td)); P4out = F(P4, P4td, down(P3out));
   P5out = F(P5, down(P4out)). ``slim=True`` builds it from GSConv / VoVGSCSP (the
   BiSlim-neck); ``slim=False`` from dense convs and C3 (the csp-bifpn ablation);

@@ -18,7 +18,7 @@ from ..estimator import PoseEstimator
 from ..model import load_model
 from ..pnp import PNP_METHODS
 from ..synthetic import SYNTHETIC_K, synthetic_spec
-from .options import TTA_OPTION
+from .options import MAX_PER_CLASS_OPTION, THREADS_OPTION, TTA_OPTION
 
 
 @click.command()
@@ -26,10 +26,11 @@ from .options import TTA_OPTION
 @click.option("--source", help="Images to run on (folder, glob or file) [default: generated].")
 @click.option("--runs", default=100, show_default=True, type=click.IntRange(1))
 @click.option("--warmup", default=10, show_default=True, type=click.IntRange(0))
-@click.option("--threads", type=click.IntRange(1), help="onnxruntime threads [default: all cores].")
+@THREADS_OPTION
 @click.option("--pnp", "pnp_method", type=click.Choice(PNP_METHODS), default="sqpnp",
               show_default=True)  # fmt: skip
 @TTA_OPTION
+@MAX_PER_CLASS_OPTION
 @click.option(
     "--postprocess-only",
     is_flag=True,
@@ -61,8 +62,8 @@ from .options import TTA_OPTION
     "and report the network's fraction of it (needs --gflops and the onnx package).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
-def benchmark(model, source, runs, warmup, threads, pnp_method, tta, postprocess_only, objects,
-              size, gflops, peak, as_json) -> None:  # fmt: skip
+def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_class,
+              postprocess_only, objects, size, gflops, peak, as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
     Stages: preprocess (letterbox, HWC->CHW, /255), inference (onnxruntime), postprocess
@@ -76,11 +77,15 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, postprocess
                 spec.camera_matrix = SYNTHETIC_K
         else:
             spec = synthetic_spec(10, (size, size))
-        result = benchmark_postprocess(spec, objects, warmup, runs, pnp_method=pnp_method)
+        result = benchmark_postprocess(
+            spec, objects, warmup, runs, pnp_method=pnp_method, max_per_class=max_per_class
+        )
     elif model is None:
         raise click.UsageError("MODEL is required unless --postprocess-only is given")
     else:
-        estimator = PoseEstimator(model, threads=threads, pnp=pnp_method, tta=tta)
+        estimator = PoseEstimator(
+            model, threads=threads, pnp=pnp_method, tta=tta, max_per_class=max_per_class
+        )
         if estimator.camera is None:  # any camera will do for timing
             estimator.camera = SYNTHETIC_K
         images = benchmark_images(source, 4)

@@ -8,7 +8,11 @@ from pathlib import Path
 import click
 import numpy as np
 
+from .. import checks
+from ..contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS
+from ..errors import OptionError
 from ..estimator import TTA_SHIFTS
+from ..model import MAX_THREADS
 from ..pnp import PNP_METHODS
 
 TTA_OPTION = click.option(
@@ -17,23 +21,44 @@ TTA_OPTION = click.option(
     f"{', '.join(map(str, TTA_SHIFTS))} (dx, dy) input px (about {len(TTA_SHIFTS)}x the "
     "inference time).",
 )  # fmt: skip
+THREADS_OPTION = click.option(
+    "--threads", type=click.IntRange(1, MAX_THREADS), default=None,
+    help="onnxruntime threads [default: all cores].",
+)  # fmt: skip
+MAX_PER_CLASS_OPTION = click.option(
+    "--max-per-class", type=click.IntRange(1), default=None, metavar="N",
+    help="Keep at most N detections of each class per image, the best after NMS (1 for "
+    "datasets with one instance per object, like LM-O) [default: no limit].",
+)  # fmt: skip
+
+
+class Probability(click.ParamType):
+    """A number from 0 to 1; NaN and infinities are refused (``checks.probability``)."""
+
+    name = "FLOAT 0..1"
+
+    def convert(self, value: object, param: click.Parameter | None, ctx: click.Context | None):
+        try:
+            return checks.probability("value", float(value))
+        except (TypeError, ValueError, OptionError):
+            self.fail(f"{value!r} is not a number from 0 to 1", param, ctx)
 
 
 def model_options(command: Callable) -> Callable:
-    """--conf, --iou, --threads, --pnp, --refine, --max-det, --tta."""
+    """--conf, --iou, --threads, --pnp, --refine, --max-det, --max-per-class, --tta."""
     decorators = [
-        click.option("--conf", default=0.25, show_default=True, type=click.FloatRange(0, 1),
+        click.option("--conf", default=DEFAULT_CONF, show_default=True, type=Probability(),
                      help="Class-specific score threshold."),
-        click.option("--iou", default=0.45, show_default=True, type=click.FloatRange(0, 1),
+        click.option("--iou", default=DEFAULT_IOU, show_default=True, type=Probability(),
                      help="NMS IoU threshold on keypoint boxes."),
-        click.option("--threads", type=click.IntRange(1), default=None,
-                     help="onnxruntime threads [default: all cores]."),
+        THREADS_OPTION,
         click.option("--pnp", "pnp_method", type=click.Choice(PNP_METHODS), default="sqpnp",
                      show_default=True, help="PnP solver."),
         click.option("--refine/--no-refine", default=False, show_default=True,
                      help="Refine poses with Levenberg-Marquardt (solvePnPRefineLM)."),
-        click.option("--max-det", default=100, show_default=True, type=click.IntRange(1),
-                     help="At most this many detections per image."),
+        click.option("--max-det", default=DEFAULT_MAX_DETECTIONS, show_default=True,
+                     type=click.IntRange(1), help="At most this many detections per image."),
+        MAX_PER_CLASS_OPTION,
         TTA_OPTION,
     ]  # fmt: skip
     for decorator in reversed(decorators):
@@ -42,14 +67,21 @@ def model_options(command: Callable) -> Callable:
 
 
 def timing_summary(timings: list[dict[str, float]]) -> str:
-    """``mean ms: preprocess a, inference b, ... ; X FPS`` over the given per-image timings."""
+    """Mean ms per stage and the FPS of the pipeline alone over per-image timings.
+
+    The stages are the estimator's (preprocess, inference, postprocess, pnp): reading
+    images, writing outputs and scoring (eval) are not in the FPS.
+    """
     if not timings:
         return "no images processed"
     stages = list(timings[0])
     means = {s: float(np.mean([t[s] for t in timings])) for s in stages}
     total = sum(means.values())
     parts = ", ".join(f"{s} {v:.2f}" for s, v in means.items())
-    return f"mean ms per image: {parts} (total {total:.2f}, {1e3 / total:.1f} FPS)"
+    return (
+        f"pipeline mean ms per image: {parts} (total {total:.2f}, {1e3 / total:.1f} FPS; "
+        "image reading, writing and scoring not included)"
+    )
 
 
 def split_options(command: Callable) -> Callable:

@@ -144,3 +144,10 @@ def rotation(rng: np.random.Generator, max_angle_deg: float = 180.0) -> np.ndarr
 def rotation_error_deg(R1: np.ndarray, R2: np.ndarray) -> float:
     cos = np.clip((np.trace(R1.T @ R2) - 1) / 2, -1, 1)
     return float(np.degrees(np.arccos(cos)))
+
+
+def square_keypoints(low: float, size: float) -> np.ndarray:
+    """(9, 2) input px: a square's centre, then its corners as the box corners project
+    (corner i at x = low + size * (i >> 2 & 1), y = low + size * (i >> 1 & 1))."""
+    corners = [[low + size * (i >> 2 & 1), low + size * (i >> 1 & 1)] for i in range(8)]
+    return np.array([[low + size / 2, low + size / 2], *corners])

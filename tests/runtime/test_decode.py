@@ -1,8 +1,12 @@
+import json
+
 import numpy as np
+import pytest
 
 from bislim6d.runtime.decode import decode, grid_tables
+from bislim6d.runtime.estimator import PoseEstimator
 
-from .helpers import encode_objects, make_spec, predictor_row
+from .helpers import constant_model, encode_objects, make_spec, predictor_row, square_keypoints
 
 
 def sigmoid(x):
@@ -66,3 +70,51 @@ def test_nothing_above_threshold_gives_empty_candidates():
     raw = np.full((spec.num_predictors, spec.num_channels), -20.0, np.float32)
     out = decode(raw, grid_tables(spec), conf=0.25)
     assert len(out) == 0 and out.keypoints.shape == (0, 9, 2)
+
+
+@pytest.mark.parametrize(
+    ("channel", "value"),
+    [(0, np.nan), (5, np.inf), (17, -np.inf), (18, np.inf), (18, np.nan), (19, np.nan)],
+    ids=["centroid-nan", "corner-inf", "corner-minus-inf", "conf-inf", "conf-nan", "class-nan"],
+)
+def test_non_finite_predictors_are_dropped(channel, value):
+    spec = make_spec(2, input_size=(64, 64))
+    kp = square_keypoints(20, 20)
+    raw = encode_objects(spec, [(0, kp), (1, kp + 3)])
+    bad = predictor_row(spec, 0, 3, 3)  # the stride-8 cell of the first object's centroid
+    assert raw[bad, 18] > 0
+    raw[bad, channel] = value
+    with np.errstate(over="raise", invalid="raise"):  # nor overflow / invalid-value warnings
+        out = decode(raw, grid_tables(spec), conf=0.25)
+    assert len(out) == 1 and out.class_ids[0] == 1
+    assert np.isfinite(out.keypoints).all() and np.isfinite(out.scores).all()
+
+
+def test_all_nan_output_gives_no_candidates_even_at_conf_zero():
+    spec = make_spec(1, input_size=(32, 32))
+    raw = np.full((spec.num_predictors, spec.num_channels), np.nan, np.float32)
+    assert len(decode(raw, grid_tables(spec), conf=0.0)) == 0
+
+
+def test_huge_logits_decode_without_warnings():
+    spec = make_spec(1, input_size=(32, 32))
+    raw = np.full((spec.num_predictors, spec.num_channels), -3e38, np.float32)
+    raw[0, 18:] = 3e38
+    with np.errstate(over="raise", invalid="raise"):
+        out = decode(raw, grid_tables(spec), conf=0.5)
+    assert len(out) == 1 and np.isfinite(out.keypoints).all()
+
+
+def test_a_model_with_nan_and_inf_outputs_writes_valid_json(tmp_path):
+    K = np.array([[500.0, 0, 32], [0, 500.0, 32], [0, 0, 1]])
+    spec = make_spec(2, input_size=(64, 64), camera=K)
+    kp = square_keypoints(18, 24)
+    raw = encode_objects(spec, [(1, kp + 0.2 * (np.arange(18).reshape(9, 2) % 3))])
+    rows = np.arange(len(raw))
+    rows = rows[rows != predictor_row(spec, 0, 3, 3)]  # keep the object's cell intact
+    raw[rows[::3]] = np.nan
+    raw[rows[1::3], 18] = np.inf  # would score 0.5 if infinities passed
+    estimator = PoseEstimator(constant_model(tmp_path / "nan.onnx", spec, raw))
+    detections = estimator(np.zeros((64, 64, 3), np.uint8))
+    assert [d.class_id for d in detections] == [1]
+    json.dumps([d.to_json() for d in detections], allow_nan=False)

@@ -44,14 +44,30 @@ def test_adds_by_hand_nearest_neighbour():
     assert np.isclose(metrics.adds_error(points, I3, t + [1, 0, 0], I3, t), (1 + 1 + 0.5) / 3)
 
 
-def test_adds_in_chunks_equals_brute_force():
-    rng = np.random.default_rng(1)
-    points = rng.normal(size=(2500, 3)) * 40
-    R, t = rot_z(7), np.array([5.0, -3, 700])
-    est = points @ R.T + t
-    gt = points + np.array([0, 0, 700.0])
-    brute = np.mean([np.min(np.linalg.norm(est - g, axis=1)) for g in gt])
-    assert np.isclose(metrics.adds_error(points, R, t, I3, [0, 0, 700.0]), brute)
+def brute_force_adds(points, R_est, t_est, R_gt, t_gt):
+    est = points @ R_est.T + t_est
+    gt = points @ R_gt.T + t_gt
+    return np.mean([np.min(np.linalg.norm(est - g, axis=1)) for g in gt])
+
+
+@pytest.mark.parametrize(
+    ("count", "seed", "offset_mm"),
+    [(1, 0, 5.0), (7, 1, 0.0), (300, 2, 30.0), (2500, 3, 2.0), (2500, 4, 800.0)],
+)
+def test_adds_kd_tree_equals_brute_force(count, seed, offset_mm):
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(count, 3)) * [40, 20, 60]
+    R_est, R_gt = rot_z(rng.uniform(0, 360)), rot_z(rng.uniform(0, 360)) @ rot_z(3).T
+    t_gt = np.array([10.0, -20, 700])
+    t_est = t_gt + rng.normal(size=3) * offset_mm
+    expected = brute_force_adds(points, R_est, t_est, R_gt, t_gt)
+    assert np.isclose(metrics.adds_error(points, R_est, t_est, R_gt, t_gt), expected, rtol=1e-6)
+
+
+def test_nearest_distances_with_duplicate_points():
+    points = np.repeat(np.array([[0.0, 0, 0], [10, 0, 0]]), 50, axis=0)
+    queries = np.array([[1.0, 0, 0], [6, 0, 0], [10, 3, 4]])
+    np.testing.assert_allclose(metrics.nearest_distances(queries, points), [1, 4, 5])
 
 
 def test_projection_error_by_hand():

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from bislim6d.runtime.decode import Candidates
 from bislim6d.runtime.nms import weighted_nms
@@ -54,3 +55,56 @@ def test_max_detections_and_empty_input():
     np.testing.assert_allclose(out.scores, [0.9, 0.8])
     empty = Candidates(np.zeros((0, 9, 2)), np.zeros(0), np.zeros(0, np.int64))
     assert len(weighted_nms(empty, iou=0.5)) == 0
+
+
+def test_zero_area_boxes_stay_single_and_finite():
+    point = np.full((9, 2), 50.0)  # all keypoints on one pixel: a zero-area box
+    line = np.column_stack([np.linspace(0, 40, 9), np.full(9, 10.0)])  # zero height
+    kps = [point, point, line, square(200, 200)]
+    out = weighted_nms(candidates(kps, [0.9, 0.8, 0.7, 0.6], [0] * 4), iou=0.5)
+    assert len(out) == 4  # nothing overlaps a zero-area box, and nothing is repeated
+    np.testing.assert_allclose(out.scores, [0.9, 0.8, 0.7, 0.6])
+    assert np.isfinite(out.keypoints).all()
+
+
+def test_iou_zero_merges_every_candidate_of_a_class():
+    kps = [square(0, 0), square(300, 300), square(100, 0)]
+    out = weighted_nms(candidates(kps, [0.9, 0.8, 0.7], [0, 0, 1]), iou=0.0)
+    assert sorted(out.class_ids.tolist()) == [0, 1] and len(out) == 2
+
+
+def many_candidates(rng, num_classes=4, per_class=6):
+    """Separate objects: ``per_class`` of each class, random scores."""
+    kps, scores, classes = [], [], []
+    for c in range(num_classes):
+        for i in range(per_class):
+            kps.append(square(100 * i, 100 * c, size=50))
+            scores.append(rng.uniform(0.3, 1.0))
+            classes.append(c)
+    return candidates(kps, scores, classes)
+
+
+@pytest.mark.parametrize("limit", [1, 2, 5])
+def test_max_per_class_keeps_the_best_of_each_class(limit):
+    found = many_candidates(np.random.default_rng(limit))
+    out = weighted_nms(found, iou=0.5, max_per_class=limit)
+    for c in range(4):
+        expected = np.sort(found.scores[found.class_ids == c])[::-1][:limit]
+        np.testing.assert_allclose(out.scores[out.class_ids == c], expected)
+    assert np.all(np.diff(out.scores) <= 0)  # still best first
+
+
+def test_max_per_class_applies_after_fusion():
+    kps = [square(100, 100, jitter=1, seed=s) for s in range(3)] + [square(400, 100)]
+    out = weighted_nms(candidates(kps, [0.9, 0.8, 0.7, 0.6], [0] * 4), iou=0.5, max_per_class=1)
+    assert len(out) == 1 and out.scores[0] == 0.9
+    expected = sum(s * k for s, k in zip([0.9, 0.8, 0.7], kps[:3], strict=True)) / 2.4
+    np.testing.assert_allclose(out.keypoints[0], expected)
+
+
+def test_max_per_class_with_max_detections():
+    found = many_candidates(np.random.default_rng(0))
+    out = weighted_nms(found, iou=0.5, max_detections=3, max_per_class=1)
+    best = [found.scores[found.class_ids == c].max() for c in range(4)]
+    np.testing.assert_allclose(out.scores, np.sort(best)[::-1][:3])
+    assert len(set(out.class_ids.tolist())) == 3
