@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# The wheel as a user gets it: each install into a fresh virtual environment, never -e.
+#   1. runtime only: torch absent, `bislim6d predict` end to end on the example images
+#      with the shipped model, and each training command refused in one line;
+#   2. with the [train] extra (torch==2.13.0, a CPU build on this machine's disk): every
+#      module imports and the training commands answer --help.
+# Usage: .ci/wheel_check.sh dist/bislim6d-*.whl   (PYTHON picks the interpreter)
+set -euo pipefail
+
+wheel=$(realpath "${1:?usage: $0 WHEEL}")
+repo=$(realpath "$(dirname "$0")/..")
+python=${PYTHON:-python3}
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+cd "$work" # nothing from the checkout can be imported from here
+
+echo "wheel check: runtime install of $(basename "$wheel")"
+"$python" -m venv runtime
+runtime/bin/pip install -q "$wheel"
+runtime/bin/python -c "
+import importlib.util, sys
+sys.exit('torch is installed with the runtime' if importlib.util.find_spec('torch') else 0)"
+runtime/bin/bislim6d predict "$repo/models/bislim6d_lmo_n.onnx" \
+    "$repo/examples/lmo_synth/test/000000/rgb" --out predict --no-save-images
+rows=$(($(wc -l <predict/results_bop.csv) - 1))
+[ "$rows" -gt 0 ] || { echo "wheel check: predict wrote no detections" >&2; exit 1; }
+for command in train export synth average; do
+    expected="Error: bislim6d $command needs the training extra: pip install \"bislim6d[train]\""
+    status=0
+    output=$(runtime/bin/bislim6d "$command" 2>&1) || status=$?
+    if [ "$status" -ne 2 ] || [ "$output" != "$expected" ]; then
+        echo "wheel check: 'bislim6d $command' without the extra gave (exit $status):" >&2
+        echo "$output" >&2
+        exit 1
+    fi
+done
+
+echo "wheel check: install of $(basename "$wheel")[train]"
+"$python" -m venv train
+train/bin/pip install -q "$wheel[train]"
+train/bin/python -c "
+import importlib, pkgutil
+import bislim6d.export, bislim6d.runtime
+for package in (bislim6d.runtime, bislim6d.export):
+    for module in pkgutil.walk_packages(package.__path__, package.__name__ + '.'):
+        importlib.import_module(module.name)"
+for command in train export synth average; do
+    train/bin/bislim6d "$command" --help >/dev/null
+done
+echo "wheel check: passed (predict found $rows detections; training commands answer --help)"
