@@ -11,11 +11,12 @@ import numpy as np
 
 from bislim6d.runtime.bop import read_json
 from bislim6d.runtime.camera import load_camera
-from bislim6d.runtime.errors import CameraError, DatasetError
+from bislim6d.runtime.errors import Bislim6dError, CameraError, DatasetError
 
 from .backgrounds import find_backgrounds
 from .objects import UNITS_MM, load_objects, write_models
 from .pipeline import SynthJob, check_resumable, render_dataset
+from .renderer import Renderer
 from .scene import SceneConfig
 from .writer import Layout, write_json_atomic
 
@@ -189,6 +190,7 @@ def synth(
         K.tolist(), size, seed, scene, tuple(str(p.resolve()) for p in backgrounds), layout
     )
     settings = {"n": n_images, "objects": [o.obj_id for o in objects], **job.settings()}
+    _check_renderer(size)
     _prepare(out, settings)
     write_models(objects, Path(models), out / "models")
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
@@ -218,3 +220,15 @@ def _prepare(out: Path, settings: dict) -> None:
     check_resumable(settings_path, settings, read_json)
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(settings_path, settings)
+
+
+def _check_renderer(size: tuple[int, int]) -> None:
+    """Make and free one renderer here, so that a machine that cannot render fails at once
+    with one line, before any output is written or any worker process is started."""
+    try:
+        Renderer(*size).release()
+    except ImportError as exc:
+        raise Bislim6dError(
+            f"bislim6d synth needs {exc.name or 'moderngl'}, which is missing: "
+            'pip install "bislim6d[train]"'
+        ) from None

@@ -142,6 +142,8 @@ def _init_worker(job: SynthJob, objects: list[SynthObject]) -> None:
         _WORKER = ImageRenderer(job, objects)
     except Bislim6dError as exc:  # raised from _work: a pool restarts failed initialisers forever
         _INIT_ERROR = exc
+    except Exception as exc:  # any other failure too (a missing module, a GL driver error)
+        _INIT_ERROR = Bislim6dError(f"a render worker could not start: {type(exc).__name__}: {exc}")
 
 
 def _work(index: int) -> int:
