@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 from pathlib import Path
 
 import torch
@@ -11,11 +12,22 @@ from .nn.model import PoseNet
 
 
 def save_checkpoint(state: dict, path: Path) -> None:
-    """torch.save to a temporary file, then rename: an interrupted save never corrupts."""
+    """torch.save to a temporary file, then rename: an interrupted save never corrupts.
+
+    Raises:
+        OSError: the file could not be written (the temporary file is removed).
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
-    tmp.replace(path)
+    try:
+        torch.save(state, tmp)
+        tmp.replace(path)
+    except RuntimeError as exc:  # torch's file writer reports a failed write this way
+        tmp.unlink(missing_ok=True)
+        raise OSError(errno.EIO, str(exc), str(path)) from None
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def load_checkpoint(path: str | Path) -> dict:

@@ -1,27 +1,71 @@
-"""Torch-side commands: ``bislim6d train``, ``bislim6d export`` and ``bislim6d average``."""
+"""Torch-side commands: ``bislim6d train``, ``bislim6d export`` and ``bislim6d average``.
+
+Every input is checked before any work or output starts; bad input ends in one
+``Error: ...`` line and exit code 2, as in the runtime's commands.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import click
 import numpy as np
+from tqdm import tqdm
 
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.errors import Bislim6dError
 
+#: The augmentation preview that ``train --preview`` writes into the run folder; it does
+#: not make the folder a run, so that ``train CONFIG`` can follow it.
+PREVIEW_FILE = "augment_preview.png"
+#: What loading a config, checkpoint or dataset raises for bad input.
+INPUT_ERRORS = (ValueError, OSError, Bislim6dError)
+
+T = TypeVar("T")
+
+
+class CommandError(click.ClickException):
+    """Bad input to a training command: one ``Error: ...`` line, exit code 2."""
+
+    exit_code = 2
+
+
+def check_output(path: Path, force: bool) -> None:
+    """Refuse an output file that exists (unless ``force``), is a folder, or cannot be written.
+
+    Creates the missing parent folders and writes and removes a probe file there, so an
+    output that cannot be written fails before the work, not after it.
+    """
+    if path.is_dir():
+        raise CommandError(f"{path} is a folder: give a file name")
+    if path.exists() and not force:
+        raise CommandError(f"{path} exists: pass --force to overwrite it")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".probe"):
+            pass
+    except OSError as exc:
+        raise CommandError(f"{path}: cannot write there ({exc.strerror or exc})") from None
+
 
 def _run_dir(out: str | None, config_out: str, name: str, resume: bool) -> Path:
-    """runs/train/NAME; a new run never reuses a non-empty folder, --resume requires one."""
+    """runs/train/NAME; a new run never reuses a folder holding files (an augmentation
+    preview aside), --resume requires a last.pt there; the folder must be writable."""
     run_dir = Path(out) if out else Path(config_out) / name
-    has_checkpoint = (run_dir / "last.pt").is_file()
-    if resume and not has_checkpoint:
-        raise click.ClickException(f"{run_dir}: nothing to resume (no last.pt)")
-    if not resume and run_dir.exists() and any(run_dir.iterdir()):
-        raise click.ClickException(
+    if run_dir.exists() and not run_dir.is_dir():
+        raise CommandError(f"{run_dir} is a file, not a run folder")
+    if resume and not (run_dir / "last.pt").is_file():
+        raise CommandError(f"{run_dir}: nothing to resume (no last.pt)")
+    held = [p for p in run_dir.iterdir() if p.name != PREVIEW_FILE] if run_dir.is_dir() else []
+    if not resume and held:
+        raise CommandError(
             f"{run_dir} already holds a run: pass --resume to continue it or --out for a new one"
         )
+    check_output(run_dir / "last.pt", force=True)
     return run_dir
 
 
@@ -40,13 +84,16 @@ def _run_dir(out: str | None, config_out: str, name: str, resume: bool) -> Path:
 @click.option("--resume", is_flag=True, help="Continue the run in the run folder from last.pt.")
 @click.option("--no-val", is_flag=True, help="Skip validation (best.pt = last epoch).")
 @click.option(
-    "--max-steps", type=int, help="Stop after this many optimiser steps (for smoke tests)."
+    "--max-steps",
+    type=click.IntRange(min=1),
+    help="Stop after this many optimiser steps and save (for smoke tests).",
 )
 @click.option(
     "--preview",
-    type=int,
+    type=click.IntRange(min=1),
     metavar="N",
-    help="Only write a grid of N augmented samples with their targets (augment_preview.png).",
+    help=f"Only write a grid of N augmented samples with their targets ({PREVIEW_FILE} in "
+    "the run folder, which a run can then use).",
 )
 def train(
     config: str,
@@ -64,17 +111,19 @@ def train(
 
     try:
         cfg = load_config(config, overrides)
-    except (ValueError, OSError) as exc:
-        raise click.ClickException(str(exc)) from None
+    except INPUT_ERRORS as exc:
+        raise CommandError(str(exc)) from None
     if preview:
-        _write_preview(cfg, Path(out) if out else Path(cfg.out) / cfg.name, preview)
+        folder = Path(out) if out else Path(cfg.out) / cfg.name
+        check_output(folder / PREVIEW_FILE, force=True)
+        _write_preview(cfg, folder / PREVIEW_FILE, preview)
         return
     run_dir = _run_dir(out, cfg.out, cfg.name, resume)
     validator = None if no_val or cfg.data.val is None else make_validator(run_dir)
     try:
         trainer = Trainer(cfg, run_dir, validator, resume=resume)
-    except (ValueError, Bislim6dError) as exc:
-        raise click.ClickException(str(exc)) from None
+    except INPUT_ERRORS as exc:
+        raise CommandError(str(exc)) from None
     click.echo(
         f"training {cfg.network}-{cfg.size} at {cfg.input_size} on {len(trainer.dataset)} "
         f"frames, {trainer.steps_per_epoch} steps/epoch, into {run_dir}"
@@ -83,39 +132,41 @@ def train(
     from .plots import plot_history
 
     plot_history(trainer.history, run_dir / "curves.png")
-    click.echo(f"done: {run_dir / 'last.pt'}, best {run_dir / 'best.pt'}")
+    saved = [str(run_dir / name) for name in ("last.pt", "best.pt") if (run_dir / name).is_file()]
+    click.echo(f"done: {', '.join(saved) or 'no checkpoint saved'}")
 
 
-def _write_preview(cfg, folder: Path, count: int) -> None:
-    from .data import PoseDataset, load_photos
+def _write_preview(cfg, path: Path, count: int) -> None:
     from .preview import write_augmentation_grid
+    from .train import training_dataset
 
-    dataset = PoseDataset(
-        cfg.data.train,
-        cfg.obj_ids,
-        cfg.input_size,
-        cfg.augment,
-        load_photos(cfg.data.occluders),
-        cfg.data.min_visib,
-        cfg.schedule.seed,
-    )
-    path = folder / "augment_preview.png"
+    try:
+        dataset = training_dataset(cfg)
+    except INPUT_ERRORS as exc:
+        raise CommandError(str(exc)) from None
     write_augmentation_grid(dataset, count, path)
     click.echo(f"wrote {path} ({count} augmented samples with their target boxes)")
 
 
-def _parity_inputs(spec: ModelSpec, calib: str | None, count: int = 4) -> np.ndarray:
-    """Real calibration images preprocessed like the runtime, else seeded random inputs."""
-    H, W = spec.input_size
+def _calibration_images(calib: str | None, count: int) -> list[Path]:
+    """The calibration images of --calib (none without it); ValueError if it holds none."""
     if calib is None:
+        return []
+    from .quantize import calibration_images
+
+    return calibration_images(Path(calib), count)
+
+
+def _parity_inputs(spec: ModelSpec, calib_images: list[Path], count: int = 4) -> np.ndarray:
+    """The first calibration images preprocessed like the runtime, else seeded random inputs."""
+    H, W = spec.input_size
+    if not calib_images:
         return np.random.default_rng(0).random((count, 3, H, W), dtype=np.float32)
     from bislim6d.runtime.image import read_image
     from bislim6d.runtime.letterbox import Letterbox, input_tensor
 
-    from .quantize import calibration_images
-
     tensors = []
-    for path in calibration_images(Path(calib), count):
+    for path in calib_images[:count]:
         image = read_image(path)
         canvas = Letterbox.fit(image.shape[:2], spec.input_size).apply(image, spec.pad_value)
         tensors.append(input_tensor(canvas))
@@ -149,7 +200,13 @@ def _parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
     type=click.Path(exists=True, file_okay=False),
     help="Folder of real images for INT8 calibration and the parity check.",
 )
-@click.option("--calib-count", default=64, show_default=True, help="Calibration images to use.")
+@click.option(
+    "--calib-count",
+    type=click.IntRange(min=1),
+    default=64,
+    show_default=True,
+    help="Calibration images to use.",
+)
 @click.option("--raw-weights", is_flag=True, help="Export the raw weights instead of the EMA.")
 @click.option(
     "--input-size",
@@ -180,19 +237,19 @@ def export(
     )
 
     if int8 and calib is None:
-        raise click.ClickException("--int8 needs --calib FOLDER of real images")
+        raise CommandError("--int8 needs --calib FOLDER of real images")
     try:
         state = load_checkpoint(checkpoint)
         config = checkpoint_config(state)
         model = model_from_checkpoint(state, use_ema=not raw_weights)
         objects = training_objects(config)
-    except (ValueError, FileNotFoundError, Bislim6dError) as exc:
-        raise click.ClickException(str(exc)) from None
+        calib_images = _calibration_images(calib, calib_count)
+    except INPUT_ERRORS as exc:
+        raise CommandError(str(exc)) from None
     fp32 = Path(out_path) if out_path else Path(checkpoint).with_name(f"{config.name}.onnx")
     int8_path = fp32.with_name(fp32.stem + "_int8.onnx")
     for path in [fp32] + ([int8_path] if int8 else []):
-        if path.exists() and not force:
-            raise click.ClickException(f"{path} exists: pass --force to overwrite it")
+        check_output(path, force)
     training = {
         "network": config.network,
         "size": config.size,
@@ -205,24 +262,44 @@ def export(
     }
     if input_size is not None:
         config = dataclasses.replace(config, input_size=input_size)
-    spec = model_spec(config, objects, model.strides, default_camera(config), training)
-    export_onnx(model, spec, fp32)
-    images = _parity_inputs(spec, calib)
-    ref = run_torch(model, images)
-    report = compare_outputs(ref, run_onnx(fp32, images), spec)
-    click.echo(f"wrote {fp32}  parity torch vs onnxruntime: {_fmt(report)}")
-    if report["max_keypoint_diff_px"] > 0.05:
-        raise click.ClickException(f"{fp32}: keypoints differ by more than 0.05 px from torch")
-    if int8:
-        from .quantize import quantize_int8
+    try:
+        spec = model_spec(config, objects, model.strides, default_camera(config), training)
+        images = _parity_inputs(spec, calib_images)
+    except INPUT_ERRORS as exc:
+        raise CommandError(str(exc)) from None
+    stages = ["ONNX export", "parity check"] + (["INT8 quantization"] if int8 else [])
+    with tqdm(total=len(stages), desc="export", unit="stage", disable=None, leave=False) as bar:
+        bar.set_postfix_str(stages[0])
+        _write(export_onnx, model, spec, fp32)
+        bar.update()
+        bar.set_postfix_str(stages[1])
+        report = compare_outputs(run_torch(model, images), run_onnx(fp32, images), spec)
+        bar.update()
+        bar.write(f"wrote {fp32}  parity torch vs onnxruntime: {_fmt(report)}")
+        if report["max_keypoint_diff_px"] > 0.05:
+            raise CommandError(f"{fp32}: keypoints differ by more than 0.05 px from torch")
+        if int8:
+            from .quantize import quantize_int8
 
-        record = quantize_int8(fp32, int8_path, Path(calib), calib_count)
-        int8_report = compare_outputs(run_onnx(fp32, images), run_onnx(int8_path, images), spec)
-        kept = len(record["fp32_convs"])
-        click.echo(
-            f"wrote {int8_path}  ({record['quantized_convs']} convs INT8, {kept} kept fp32)  "
-            f"INT8 vs fp32: {_fmt(int8_report)}"
-        )
+            bar.set_postfix_str(stages[2])
+            record = _write(quantize_int8, fp32, int8_path, Path(calib), calib_count)
+            int8_report = compare_outputs(run_onnx(fp32, images), run_onnx(int8_path, images), spec)
+            bar.update()
+            kept = len(record["fp32_convs"])
+            bar.write(
+                f"wrote {int8_path}  ({record['quantized_convs']} convs INT8, {kept} kept "
+                f"fp32)  INT8 vs fp32: {_fmt(int8_report)}"
+            )
+
+
+def _write(write: Callable[..., T], *args: object) -> T:
+    """Call a function that writes a file; a failed write (a full disk, ...) becomes one line."""
+    try:
+        return write(*args)
+    except OSError as exc:
+        raise CommandError(
+            f"{exc.filename or 'output'}: cannot write ({exc.strerror or exc})"
+        ) from None
 
 
 @click.command()
@@ -253,16 +330,15 @@ def average(checkpoints: tuple[str, ...], out_path: str, bn_batches: int, force:
     from .checkpoint import average_checkpoints, load_checkpoint, save_checkpoint
 
     out = Path(out_path)
-    if out.exists() and not force:
-        raise click.ClickException(f"{out} exists: pass --force to overwrite it")
+    check_output(out, force)
     try:
         states = [load_checkpoint(path) for path in checkpoints]
         averaged = average_checkpoints(states, list(checkpoints))
         if bn_batches:
             averaged = reestimate_checkpoint_batchnorm(averaged, bn_batches)
-    except (ValueError, FileNotFoundError, Bislim6dError) as exc:
-        raise click.ClickException(str(exc)) from None
-    save_checkpoint(averaged, out)
+    except INPUT_ERRORS as exc:
+        raise CommandError(str(exc)) from None
+    _write(save_checkpoint, averaged, out)
     statistics = f"; BatchNorm statistics from {bn_batches} batches" if bn_batches else ""
     click.echo(f"wrote {out}  (mean of {len(states)} checkpoints' EMA weights{statistics})")
 

@@ -30,6 +30,7 @@ from onnxruntime.quantization import (
     quantize_static,
 )
 from onnxruntime.quantization.shape_inference import quant_pre_process
+from tqdm import tqdm
 
 from bislim6d.runtime.bop import IMAGE_SUFFIXES
 from bislim6d.runtime.contract import INPUT_NAME, ModelSpec
@@ -78,12 +79,15 @@ def excluded_nodes(model: onnx.ModelProto) -> list[str]:
 
 
 def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: int = 64) -> dict:
-    """Write an INT8 QDQ version of a bislim6d fp32 model; returns what was quantized."""
+    """Write an INT8 QDQ version of a bislim6d fp32 model; returns what was quantized.
+
+    A progress bar (on a terminal) counts the calibration images as they are run.
+    """
     estimator = PoseEstimator(fp32_path, camera=np.eye(3))
     spec: ModelSpec = estimator.spec
-    tensors = (
-        estimator.preprocess(read_image(p))[0] for p in calibration_images(calib_folder, limit)
-    )
+    paths = calibration_images(calib_folder, limit)
+    bar = tqdm(paths, desc="INT8 calibration", unit="img", disable=None, leave=False)
+    tensors = (estimator.preprocess(read_image(p))[0] for p in bar)
     with tempfile.TemporaryDirectory() as tmp:
         prepared = Path(tmp) / "prepared.onnx"
         quant_pre_process(str(fp32_path), str(prepared), skip_symbolic_shape=True)
@@ -105,7 +109,7 @@ def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: i
     convs = {n.name for n in model.graph.node if n.op_type == "Conv"}
     record = {
         "format": "QDQ U8S8 (uint8 activations, int8 per-channel weights), MinMax calibration",
-        "calibration_images": min(limit, len(calibration_images(calib_folder, limit))),
+        "calibration_images": len(paths),
         "quantized_convs": len(convs) - len(convs.intersection(excluded)),
         "fp32_convs": [name for name in excluded if name in convs],
         "fp32_nodes": excluded,
