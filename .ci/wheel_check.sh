@@ -4,6 +4,7 @@
 #      with the shipped model, and each training command refused in one line;
 #   2. with the [train] extra (torch==2.13.0, a CPU build on this machine's disk): every
 #      module imports and the training commands answer --help.
+# --no-compile: bytecode is written on import instead (torch alone has thousands of files).
 # Usage: .ci/wheel_check.sh dist/bislim6d-*.whl   (PYTHON picks the interpreter)
 set -euo pipefail
 
@@ -16,10 +17,12 @@ cd "$work" # nothing from the checkout can be imported from here
 
 echo "wheel check: runtime install of $(basename "$wheel")"
 "$python" -m venv runtime
-runtime/bin/pip install -q "$wheel"
+runtime/bin/pip install -q --no-compile "$wheel"
 runtime/bin/python -c "
 import importlib.util, sys
 sys.exit('torch is installed with the runtime' if importlib.util.find_spec('torch') else 0)"
+runtime/bin/bislim6d --help >help.txt
+grep -q "^  train " help.txt # listed, though its extra is missing
 runtime/bin/bislim6d predict "$repo/models/bislim6d_lmo_n.onnx" \
     "$repo/examples/lmo_synth/test/000000/rgb" --out predict --no-save-images
 rows=$(($(wc -l <predict/results_bop.csv) - 1))
@@ -37,7 +40,7 @@ done
 
 echo "wheel check: install of $(basename "$wheel")[train]"
 "$python" -m venv train
-train/bin/pip install -q "$wheel[train]"
+train/bin/pip install -q --no-compile "$wheel[train]"
 train/bin/python -c "
 import importlib, pkgutil
 import bislim6d.export, bislim6d.runtime
