@@ -293,6 +293,14 @@ def read_camera_json(path: str | Path) -> np.ndarray:
         raise DatasetError(str(exc)) from None
 
 
+def _folders(folder: Path) -> list[Path]:
+    """The sub-folders of a folder, sorted; DatasetError when it cannot be listed."""
+    try:
+        return sorted(p for p in folder.iterdir() if p.is_dir())
+    except OSError as exc:
+        raise DatasetError(f"{folder}: cannot list ({exc.strerror or exc})") from None
+
+
 def read_split_file(path: str | Path) -> list[tuple[int, int]]:
     """(scene_id, im_id) pairs from a split file of ``SCENE/IMAGE_ID`` lines."""
     pairs = []
@@ -300,7 +308,7 @@ def read_split_file(path: str | Path) -> list[tuple[int, int]]:
         line = line.strip()
         if not line or line.startswith("#"):
             continue
-        scene, _, image = line.partition("/")
+        scene, _, image = (part.strip() for part in line.partition("/"))
         if not all(v.isascii() and v.isdigit() for v in (scene, image)):
             raise DatasetError(f"{path}:{n}: expected SCENE/IMAGE_ID, got {line[:60]!r}")
         pairs.append((int(scene), int(image)))
@@ -337,7 +345,7 @@ class BopDataset:
             )
         camera_json = self.root / "camera.json"
         default_K = read_camera_json(camera_json) if camera_json.is_file() else None
-        scenes = sorted(p for p in self.split_dir.iterdir() if (p / "scene_gt.json").is_file())
+        scenes = [p for p in _folders(self.split_dir) if (p / "scene_gt.json").is_file()]
         if not scenes:
             raise DatasetError(f"{self.split_dir}: no scene folders with scene_gt.json")
         self.frames = [f for s in scenes for f in read_scene(s, default_K)]
@@ -346,11 +354,10 @@ class BopDataset:
 
     def _splits(self) -> list[str]:
         """Names of the root's folders that hold scene folders with ``scene_gt.json``."""
-        return sorted(
-            p.name for p in self.root.iterdir()
-            if p.is_dir()
-            and any((s / "scene_gt.json").is_file() for s in p.iterdir() if s.is_dir())
-        )  # fmt: skip
+        return [
+            p.name for p in _folders(self.root)
+            if any((s / "scene_gt.json").is_file() for s in _folders(p))
+        ]  # fmt: skip
 
     def _find_split(self) -> str:
         candidates = self._splits()

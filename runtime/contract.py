@@ -52,7 +52,8 @@ DEFAULT_CONF = 0.25  # class-specific score threshold
 DEFAULT_IOU = 0.45  # NMS IoU threshold on keypoint boxes
 DEFAULT_MAX_DETECTIONS = 100  # per image
 
-MAX_INPUT_SIDE = 16384  # px; larger inputs are refused
+MAX_INPUT_SIDE = 16384  # px; larger inputs (and anchors) are refused
+MAX_MODEL_MM = 1e6  # largest |keypoints_3d| and diameter accepted (1 km)
 MAX_PREDICTORS = 5_000_000  # rows of ``raw``; more would not fit the runtime's tables
 
 _REQUIRED = (
@@ -172,11 +173,12 @@ class ModelSpec:
         keypoints = np.asarray(self.keypoints_3d, np.float64)
         if keypoints.shape != (C, NUM_KEYPOINTS, 3):
             problems.append(f"keypoints_3d has shape {keypoints.shape}, want ({C}, 9, 3)")
-        elif not np.isfinite(keypoints).all():
-            problems.append("keypoints_3d holds non-finite numbers")
+        elif not (np.abs(keypoints) <= MAX_MODEL_MM).all():  # False for NaN too
+            problems.append(f"keypoints_3d must be finite mm of magnitude <= {MAX_MODEL_MM:g}")
         diameters = np.asarray(self.diameters, np.float64)
-        if not (np.isfinite(diameters).all() and (diameters > 0).all()):
-            problems.append(f"diameters must be positive mm, got {diameters.tolist()}")
+        if not ((diameters > 0) & (diameters <= MAX_MODEL_MM)).all():
+            got = diameters.tolist()
+            problems.append(f"diameters must be positive mm <= {MAX_MODEL_MM:g}, got {got}")
         return problems
 
     def _geometry_problems(self) -> list[str]:
@@ -210,8 +212,9 @@ class ModelSpec:
             sizes = np.asarray(self.anchors, np.float64)
         except (TypeError, ValueError):
             sizes = np.zeros(0)
-        if sizes.shape[-1:] != (2,) or not (np.isfinite(sizes).all() and (sizes > 0).all()):
-            return [f"anchors must be positive finite [w, h] px, got {short_json(self.anchors)}"]
+        if sizes.shape[-1:] != (2,) or not ((sizes > 0) & (sizes <= MAX_INPUT_SIDE)).all():
+            got = short_json(self.anchors)
+            return [f"anchors must be [w, h] px of (0, {MAX_INPUT_SIDE}], got {got}"]
         return []
 
 

@@ -100,8 +100,8 @@ class Candidates:
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
-    with np.errstate(over="ignore"):  # exp(-x) = inf for x << 0 gives the right 0
-        return 1.0 / (1.0 + np.exp(-x))
+    """1 / (1 + exp(-x)) written with tanh, which cannot overflow (no warnings for x << 0)."""
+    return 0.5 + 0.5 * np.tanh(0.5 * x)
 
 
 def _logit(p: float) -> float:
@@ -132,8 +132,8 @@ def decode(
         )
     rows = np.flatnonzero(raw[:, CONF_CHANNEL] >= _logit(conf))
     selected = raw[rows].astype(np.float64)
-    finite = np.isfinite(selected).all(axis=1)
-    if not finite.all():
+    if not np.isfinite(selected.sum()):  # rare (a broken model): drop non-finite rows
+        finite = np.isfinite(selected).all(axis=1)
         rows, selected = rows[finite], selected[finite]
     class_logits = selected[:, CLASS_CHANNEL:]
     class_ids = np.argmax(class_logits, axis=1)

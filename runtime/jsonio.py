@@ -55,10 +55,11 @@ def parse_json(text: str, source: str, error: type[Bislim6dError]) -> object:
 
 
 def read_text_file(path: str | Path, error: type[Bislim6dError]) -> str:
-    """The UTF-8 text of a file; ``error("PATH: ...")`` when it cannot be read."""
+    """The UTF-8 text of a file (a leading byte-order mark dropped); ``error("PATH: ...")``
+    when it cannot be read."""
     path = Path(path)
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise error(f"{path}: file not found") from None
     except IsADirectoryError:

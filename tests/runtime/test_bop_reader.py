@@ -142,6 +142,12 @@ def test_deeply_nested_json(root):
     assert "nested too deeply" in refused(root)
 
 
+def test_split_file_with_byte_order_mark_and_crlf(root, tmp_path):
+    path = tmp_path / "split.txt"
+    path.write_bytes(b"\xef\xbb\xbf000001/000001\r\n1 / 0\r\n")
+    assert [f.im_id for f in BopDataset(root, split_file=path)] == [1, 0]
+
+
 def test_split_file_lines_must_be_numbers(tmp_path):
     path = tmp_path / "split.txt"
     path.write_text("# comment\n000001/000002\n\n1/x\n")
