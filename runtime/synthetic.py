@@ -12,8 +12,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .contract import ModelSpec
-from .decode import CONF_CHANNEL, GridTables, grid_tables
+from .contract import CONF_CHANNEL, ModelSpec
+from .decode import GridTables, grid_tables
 from .keypoints import box_keypoints, project
 from .letterbox import Letterbox
 
