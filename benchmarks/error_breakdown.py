@@ -20,6 +20,7 @@ from _common import REPO, RESULTS, SHARED, write_results
 from tqdm import tqdm
 
 from bislim6d.runtime.bop import BopDataset, Frame
+from bislim6d.runtime.contract import DEFAULT_CONF
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.evaluation import MetricPoints, counted_instances, match, read_targets
 from bislim6d.runtime.image import read_image
@@ -77,7 +78,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("model", nargs="?", type=Path, default=REPO / "models/bislim6d_lmo_n.onnx")
     parser.add_argument("--lmo", type=Path, default=SHARED / "data" / "lmo")
-    parser.add_argument("--conf", type=float, default=0.25)
+    parser.add_argument("--conf", type=float, default=DEFAULT_CONF)
     parser.add_argument("--frames", type=int, help="Only the first FRAMES val frames.")
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
