@@ -135,7 +135,7 @@ class ModelSpec:
             )
         _check_format(_decode(metadata, "bislim6d_format", source), source)
         values = {}
-        for key in FIELDS & metadata.keys():
+        for key in (k for k in FIELDS if k in metadata):
             try:
                 values[key] = parse_field(key, _decode(metadata, key, source))
             except FieldError as exc:

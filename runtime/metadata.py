@@ -121,7 +121,7 @@ _PARSERS: dict[str, Callable[[object], object]] = {
     "camera_matrix": _camera_matrix,
     "training": _training,
 }
-FIELDS = frozenset(_PARSERS)
+FIELDS = tuple(_PARSERS)  # in a fixed order, so the first bad field reported is always the same
 
 
 def parse_field(key: str, value: object) -> object:

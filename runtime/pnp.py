@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from .errors import OptionError
+
 PNP_METHODS = ("sqpnp", "epnp", "iterative", "ransac")
 _FLAGS = {
     "sqpnp": cv2.SOLVEPNP_SQPNP,
@@ -57,7 +59,7 @@ class PnPSolver:
 
     def __post_init__(self) -> None:
         if self.method not in PNP_METHODS:
-            raise ValueError(f"unknown PnP method {self.method!r}; choose from {PNP_METHODS}")
+            raise OptionError(f"unknown PnP method {self.method!r}; choose from {PNP_METHODS}")
 
     def __call__(self, object_points: np.ndarray, image_points: np.ndarray, K: np.ndarray) -> Pose:
         """Pose from object points (P, 3) mm and their pixels (P, 2) under intrinsics K (3, 3)."""

@@ -8,6 +8,7 @@ import pytest
 
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.errors import ModelFormatError
+from bislim6d.runtime.metadata import FIELDS
 from bislim6d.runtime.model import load_model
 
 from .helpers import constant_model, make_spec
@@ -149,3 +150,13 @@ def test_validate_checks_a_directly_built_spec():
     spec.diameters = np.array([-1.0])
     with pytest.raises(ModelFormatError, match="diameters"):
         spec.validate("export")
+
+
+def test_every_spec_field_has_a_parser():
+    assert set(FIELDS) == set(ModelSpec.__dataclass_fields__)
+
+
+def test_metadata_round_trip_keeps_anchors():
+    anchors = [[(10.0, 13.0)], [(30.0, 61.0)], [(116.0, 90.0)]]
+    spec = make_spec(1, input_size=(64, 64), anchors=anchors)
+    assert ModelSpec.from_metadata(spec.to_metadata()).anchors == anchors

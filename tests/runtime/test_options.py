@@ -55,7 +55,7 @@ def test_estimator_refuses_bad_options(model, options):
 
 
 def test_unknown_pnp_method_is_refused(model):
-    with pytest.raises(ValueError, match="unknown PnP method"):
+    with pytest.raises(OptionError, match="unknown PnP method"):
         PoseEstimator(model, pnp="dls")
 
 
