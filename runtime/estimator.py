@@ -16,7 +16,7 @@ from .detection import Detection
 from .errors import CameraError, ModelFormatError
 from .image import to_bgr8
 from .letterbox import Letterbox, input_tensor
-from .model import load_model
+from .model import first_line, load_model
 from .pnp import PnPSolver
 from .postprocess import PostProcessor, Timings
 
@@ -108,8 +108,13 @@ class PoseEstimator:
         return [(input_tensor(lb.apply(bgr, self.spec.pad_value)), lb) for lb in letterboxes]
 
     def infer(self, tensor: np.ndarray) -> np.ndarray:
-        """Run the network: input (1, 3, H, W) -> raw (N, 19 + C)."""
-        raw = self.session.run([OUTPUT_NAME], {INPUT_NAME: tensor})[0]
+        """Run the network: input (1, 3, H, W) -> raw (N, 19 + C); ModelFormatError when
+        onnxruntime fails to run it or the output has the wrong shape."""
+        try:
+            raw = self.session.run([OUTPUT_NAME], {INPUT_NAME: tensor})[0]
+        except Exception as exc:  # onnxruntime raises several unrelated exception types
+            message = f"{self.model_path}: onnxruntime failed ({first_line(exc)})"
+            raise ModelFormatError(message) from None
         expected = (self.spec.num_predictors, self.spec.num_channels)
         if raw.ndim != 3 or raw.shape[1:] != expected:
             raise ModelFormatError(

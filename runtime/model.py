@@ -27,6 +27,12 @@ def session_options(threads: int | None = None) -> ort.SessionOptions:
     return options
 
 
+def first_line(exc: BaseException) -> str:
+    """The first line of an (onnxruntime) exception's message, or its type's name."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def load_model(
     path: str | Path, threads: int | None = None
 ) -> tuple[ort.InferenceSession, ModelSpec]:
@@ -44,9 +50,8 @@ def load_model(
             str(path), sess_options=options, providers=["CPUExecutionProvider"]
         )
     except Exception as exc:  # onnxruntime raises several unrelated exception types
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelFormatError(
-            f"{path}: not an ONNX model onnxruntime can load ({reason})"
+            f"{path}: not an ONNX model onnxruntime can load ({first_line(exc)})"
         ) from None
     spec = ModelSpec.from_metadata(session.get_modelmeta().custom_metadata_map, str(path))
     check_io(session, spec, str(path))
@@ -74,6 +79,12 @@ def check_io(session: ort.InferenceSession, spec: ModelSpec, source: str) -> Non
         raise ModelFormatError(
             f"{source}: no output named {OUTPUT_NAME!r} (found {sorted(outputs)})"
         )
+    if inputs[INPUT_NAME].type != "tensor(float)":
+        raise ModelFormatError(f"{source}: input {INPUT_NAME!r} must be float32")
+    if outputs[OUTPUT_NAME].type != "tensor(float)":
+        raise ModelFormatError(
+            f"{source}: output {OUTPUT_NAME!r} must be float32, not {outputs[OUTPUT_NAME].type}"
+        )
     H, W = spec.input_size
     want_in = [None, 3, H, W]
     shape_in = inputs[INPUT_NAME].shape
@@ -88,8 +99,6 @@ def check_io(session: ort.InferenceSession, spec: ModelSpec, source: str) -> Non
             f"{source}: output {OUTPUT_NAME!r} has shape {shape_out}, "
             f"want (B, {spec.num_predictors}, {spec.num_channels}) for this metadata"
         )
-    if inputs[INPUT_NAME].type != "tensor(float)":
-        raise ModelFormatError(f"{source}: input {INPUT_NAME!r} must be float32")
 
 
 def _varint(buf: bytes, pos: int) -> tuple[int, int]:

@@ -78,3 +78,42 @@ def test_wrong_input_name(tmp_path):
     onnx.save(model, str(path))
     with pytest.raises(ModelFormatError, match="expected one input named 'images'"):
         PoseEstimator(path)
+
+
+def _graph_model(path, spec, nodes, initializers, output_type=TensorProto.FLOAT):
+    """A model of the given nodes from ``images`` (B, 3, H, W) to ``raw`` (B, N, 19 + C)."""
+    H, W = spec.input_size
+    graph = helper.make_graph(
+        nodes, "g",
+        [helper.make_tensor_value_info("images", TensorProto.FLOAT, ["B", 3, H, W])],
+        [helper.make_tensor_value_info("raw", output_type, ["B", spec.num_predictors,
+                                                              spec.num_channels])],
+        initializer=initializers,
+    )  # fmt: skip
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    helper.set_model_props(model, spec.to_metadata())
+    onnx.save(model, str(path))
+    return path
+
+
+def test_non_float_output_is_refused_at_load(tmp_path):
+    spec = make_spec(1, input_size=(32, 32))
+    nodes = [helper.make_node("Cast", ["images"], ["raw"], to=TensorProto.INT64)]
+    path = _graph_model(tmp_path / "int.onnx", spec, nodes, [], TensorProto.INT64)
+    with pytest.raises(ModelFormatError, match="must be float32"):
+        load_model(path)
+
+
+def test_a_model_that_fails_to_run_is_one_error(tmp_path):
+    spec = make_spec(1, input_size=(32, 32))
+    shape = onnx.numpy_helper.from_array(
+        np.array([1, spec.num_predictors, spec.num_channels], np.int64), "shape"
+    )
+    nodes = [helper.make_node("Reshape", ["images", "shape"], ["raw"])]  # 3072 != N (19 + C)
+    estimator = PoseEstimator(
+        _graph_model(tmp_path / "bad.onnx", spec, nodes, [shape]), camera=np.diag([50, 50, 1.0])
+    )
+    with pytest.raises(ModelFormatError, match="onnxruntime failed") as info:
+        estimator(np.zeros((32, 32, 3), np.uint8))
+    assert "\n" not in str(info.value)
