@@ -12,6 +12,7 @@ import csv
 import itertools
 import math
 import os
+import resource
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -65,6 +66,18 @@ def learning_rate(config: TrainConfig, step: int, steps_per_epoch: int) -> float
     return s.lr * (
         s.final_lr_fraction + (1 - s.final_lr_fraction) * 0.5 * (1 + math.cos(math.pi * progress))
     )
+
+
+def cpu_seconds() -> float:
+    """CPU time (user + system, s) of this process and its finished children (data workers).
+
+    The budget of a run whatever else shares the machine: wall time is not.
+    """
+    own, children = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
+    )
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def cpu_has_amx() -> bool:
@@ -261,7 +274,7 @@ class Trainer:
         steps_done = 0
         while self.epoch < self.config.schedule.epochs:
             sums: dict[str, float] = {}
-            start = time.time()
+            start, cpu_start = time.time(), cpu_seconds()
             bar = tqdm(
                 self._loader(self.epoch),
                 total=self.steps_per_epoch,
@@ -287,6 +300,7 @@ class Trainer:
             record = {
                 "epoch": self.epoch,
                 "seconds": time.time() - start,
+                "cpu_seconds": cpu_seconds() - cpu_start,
                 "lr": self.optimizer.param_groups[0]["lr"],
                 **{k: v / self.steps_per_epoch for k, v in sums.items()},
             }
