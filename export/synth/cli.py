@@ -14,13 +14,19 @@ from bislim6d.runtime.camera import load_camera
 from bislim6d.runtime.errors import Bislim6dError, CameraError, DatasetError
 
 from .backgrounds import find_backgrounds
-from .objects import UNITS_MM, load_objects, write_models
+from .objects import UNITS_MM, find_meshes, load_objects, write_models
 from .pipeline import SynthJob, check_resumable, render_dataset
 from .renderer import Renderer
 from .scene import SceneConfig
+from .tabletop import TabletopConfig
 from .writer import Layout, write_json_atomic
 
 SETTINGS_FILE = "synth_settings.json"
+#: Per scene mode, the defaults of the options whose meaning depends on it.
+DEFAULTS = {
+    "tabletop": {"objects_per_image": "1-N", "distractors": "3-15", "distance": "600-1300"},
+    "float": {"objects_per_image": "3-8", "distractors": "0-4", "distance": "350-1500"},
+}
 
 
 def _range(text: str, kind: type, name: str) -> tuple:
@@ -111,19 +117,38 @@ def _object_ids(text: str | None) -> list[int] | None:
     help="Folder of background photos (default: procedural backgrounds).",
 )
 @click.option(
-    "--objects-per-image",
-    default="3-8",
+    "--scene",
+    "scene_mode",
+    type=click.Choice(["tabletop", "float"]),
+    default="tabletop",
     show_default=True,
-    help="MIN-MAX object instances per image.",
+    help="tabletop: objects resting on a textured table among distractors, shadows, "
+    "camera on the upper hemisphere; float: objects floating in front of a photo (the "
+    "mode of datasets rendered before tabletop existed).",
+)
+@click.option(
+    "--objects-per-image",
+    help="MIN-MAX object instances per image (default: tabletop 1-N, N the number of "
+    "objects, each at most once while there are enough; float 3-8).",
 )
 @click.option(
     "--distractors",
-    default="0-4",
-    show_default=True,
-    help="MIN-MAX primitive distractors per image.",
+    help="MIN-MAX distractors per image (default: tabletop 3-15, float 0-4).",
 )
 @click.option(
-    "--distance", default="350-1500", show_default=True, help="MIN-MAX object distance, mm."
+    "--distance",
+    help="MIN-MAX mm: tabletop, camera distance from the point it looks at (default "
+    "600-1300); float, object distance (default 350-1500).",
+)
+@click.option(
+    "--elevation",
+    help="tabletop: MIN-MAX camera elevation above the table, degrees (default 10-85).",
+)
+@click.option(
+    "--distractor-meshes",
+    "distractor_dir",
+    type=click.Path(path_type=Path),
+    help="tabletop: folder of extra distractor meshes (.ply, mm) to stand on the table.",
 )
 @click.option(
     "--workers", type=click.IntRange(1), default=None, help="Render processes (default: CPU count)."
@@ -155,9 +180,12 @@ def synth(
     camera_path,
     size_text,
     backgrounds_dir,
+    scene_mode,
     objects_per_image,
     distractors,
     distance,
+    elevation,
+    distractor_dir,
     workers,
     fmt,
     scene_size,
@@ -169,22 +197,33 @@ def synth(
     Rerunning the same command resumes: finished images and scenes are kept.
     """
     K, size = _camera(camera_path, _size(size_text))
-    per_image = _range(objects_per_image, int, "--objects-per-image")
+    objects = load_objects(models, unit, _object_ids(objects_text))
+    defaults = DEFAULTS[scene_mode]
+    per_image_text = (objects_per_image or defaults["objects_per_image"]).replace(
+        "N", str(len(objects))
+    )
+    per_image = _range(per_image_text, int, "--objects-per-image")
     if per_image[1] < 1:
         raise click.BadParameter(
             "need at least one object per image", param_hint="--objects-per-image"
         )
-    scene = SceneConfig(
-        objects_per_image=per_image,
-        distractors=_range(distractors, int, "--distractors"),
-        distance_mm=_range(distance, float, "--distance"),
-    )
-    if scene.distance_mm[0] < 50:
+    counts = {
+        "objects_per_image": per_image,
+        "distractors": _range(distractors or defaults["distractors"], int, "--distractors"),
+        "distance_mm": _range(distance or defaults["distance"], float, "--distance"),
+    }
+    if counts["distance_mm"][0] < 50:
         raise click.BadParameter(
             "objects closer than 50 mm cannot be rendered", param_hint="--distance"
         )
+    if scene_mode == "tabletop":
+        scene = _tabletop_config(counts, elevation, distractor_dir)
+    else:
+        for name, value in (("--elevation", elevation), ("--distractor-meshes", distractor_dir)):
+            if value is not None:
+                raise click.BadParameter("only with --scene tabletop", param_hint=name)
+        scene = SceneConfig(**counts)
     backgrounds = find_backgrounds(backgrounds_dir) if backgrounds_dir else []
-    objects = load_objects(models, unit, _object_ids(objects_text))
     layout = Layout(out, split, scene_size, fmt)
     job = SynthJob(
         K.tolist(), size, seed, scene, tuple(str(p.resolve()) for p in backgrounds), layout
@@ -208,6 +247,17 @@ def synth(
         job, objects, n_images, workers or os.cpu_count() or 1, progress=not quiet
     )
     click.echo(f"{out}: {n_images} images ({count} rendered now) of objects {settings['objects']}")
+
+
+def _tabletop_config(counts: dict, elevation: str | None, meshes: Path | None) -> TabletopConfig:
+    """The TabletopConfig of the parsed counts and the tabletop-only options."""
+    low, high = _range(elevation or "10-85", float, "--elevation")
+    if high > 90:
+        raise click.BadParameter(
+            f"elevation above 90 degrees: {elevation}", param_hint="--elevation"
+        )
+    paths = tuple(str(p.resolve()) for p in find_meshes(meshes)) if meshes else ()
+    return TabletopConfig(**counts, elevation_deg=(low, high), distractor_meshes=paths)
 
 
 def _prepare(out: Path, settings: dict) -> None:

@@ -1,10 +1,12 @@
-"""Random lighting: ambient + one directional light with a random colour temperature."""
+"""Random lighting: ambient + one directional light with a random colour temperature
+(``float`` scenes), or room light over a table: 1-3 lights from above, the first casting
+shadows, and ambient brighter from above than from below (``tabletop`` scenes)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .renderer import Lighting
+from .renderer import Lighting, RoomLighting
 
 # Approximate linear-RGB colour of a black body, normalised to a maximum of 1.
 _KELVIN = np.array([2000, 3000, 4000, 5000, 6500, 8000, 10000], np.float64)
@@ -40,4 +42,42 @@ def sample_lighting(rng: np.random.Generator) -> Lighting:
         ambient=ambient,
         specular=float(rng.uniform(0.0, 0.35)),
         shininess=float(rng.uniform(5, 60)),
+    )
+
+
+def _from_above(rng: np.random.Generator, elevation_deg: tuple[float, float]) -> np.ndarray:
+    """Unit vector (3,) in the table frame (z up) at a random azimuth and elevation."""
+    azimuth = rng.uniform(0, 2 * np.pi)
+    elevation = np.radians(rng.uniform(*elevation_deg))
+    return np.array(
+        [
+            np.cos(elevation) * np.cos(azimuth),
+            np.cos(elevation) * np.sin(azimuth),
+            np.sin(elevation),
+        ]
+    )
+
+
+def sample_room_lighting(rng: np.random.Generator, R_wc: np.ndarray) -> RoomLighting:
+    """Room light over a table, in the camera frame of the table -> camera rotation R_wc (3, 3).
+
+    A main light 30-88 deg above the table (2700-6500 K, strength 0.45-1.0) casting soft
+    shadows (penumbra 2-30 mm), 0-2 weaker fill lights from anywhere above 10 deg, and
+    ambient 0.2-0.55 from above, 30-80% of that from below.
+    """
+    count = 1 + int(rng.integers(0, 3))
+    directions = [_from_above(rng, (30.0, 88.0))]
+    strength = rng.uniform(0.45, 1.0)
+    colors = [strength * temperature_rgb(rng.uniform(2700, 6500))]
+    for _ in range(count - 1):
+        directions.append(_from_above(rng, (10.0, 88.0)))
+        colors.append(strength * rng.uniform(0.1, 0.45) * temperature_rgb(rng.uniform(2700, 8000)))
+    ambient_up = rng.uniform(0.2, 0.55) * temperature_rgb(rng.uniform(3500, 8000))
+    return RoomLighting(
+        directions=np.array(directions) @ R_wc.T,
+        colors=np.array(colors),
+        ambient_up=ambient_up,
+        ambient_down=rng.uniform(0.3, 0.8) * ambient_up,
+        up=R_wc[:, 2].copy(),
+        penumbra_mm=float(np.exp(rng.uniform(np.log(2.0), np.log(30.0)))),
     )

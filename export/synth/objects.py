@@ -144,6 +144,24 @@ def load_objects(
     return [_make_object(1, _complete(read_ply(source), UNITS_MM[unit]), None)]
 
 
+def find_meshes(folder: Path) -> list[Path]:
+    """The PLY meshes directly in a folder, sorted; error when there are none."""
+    if not folder.is_dir():
+        raise DatasetError(f"{folder}: mesh folder not found")
+    paths = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".ply")
+    if not paths:
+        raise DatasetError(f"{folder}: no .ply meshes in this folder")
+    return paths
+
+
+def load_mesh(path: Path) -> Mesh:
+    """A PLY mesh in mm with colours (grey where missing) and normals."""
+    mesh = read_ply(path)
+    if len(mesh.faces) == 0:
+        raise DatasetError(f"{path}: the mesh has no faces to render")
+    return _complete(mesh, 1.0)
+
+
 def write_models(objects: list[SynthObject], source: Path, models_out: Path) -> None:
     """Write OUT/models: the meshes (copied when unchanged, else rewritten) + models_info.json."""
     models_out.mkdir(parents=True, exist_ok=True)

@@ -27,11 +27,13 @@ from bislim6d.runtime.keypoints import keypoints_from_vertices
 from .annotate import instance_masks
 from .backgrounds import BackgroundSource, load_backgrounds
 from .compositing import NoiseBank, camera_effects, composite
-from .lighting import sample_lighting
-from .objects import SynthObject
-from .primitives import PRIMITIVES
-from .renderer import Renderer
-from .scene import SceneConfig, sample_scene
+from .lighting import sample_lighting, sample_room_lighting
+from .objects import SynthObject, load_mesh
+from .primitives import PRIMITIVES, TEXTURED_PRIMITIVES
+from .renderer import Lighting, Renderer, RoomLighting
+from .scene import Placed, SceneConfig, sample_scene
+from .tabletop import TabletopAssets, TabletopConfig, restable, sample_tabletop
+from .textures import TextureBank
 from .writer import Layout
 
 
@@ -43,21 +45,25 @@ class SynthJob:
         K: (3, 3) intrinsics as nested lists.
         size: (width, height) px.
         seed: base seed.
-        scene: scene sampling settings.
-        backgrounds: background image paths (empty: procedural backgrounds).
+        scene: scene sampling settings: objects floating in front of a background
+            (``SceneConfig``, the ``float`` mode) or resting on a table (``TabletopConfig``).
+        backgrounds: background image paths (empty: procedural backgrounds); in table-top
+            scenes they are also the photo textures.
         layout: where the files go.
     """
 
     K: list
     size: tuple[int, int]
     seed: int
-    scene: SceneConfig
+    scene: SceneConfig | TabletopConfig
     backgrounds: tuple[str, ...]
     layout: Layout
 
     def settings(self) -> dict:
         """JSON-able description used to refuse resuming with different settings."""
         scene = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.scene).items()}
+        if isinstance(self.scene, TabletopConfig):  # float settings stay as they always were
+            scene["mode"] = self.scene.MODE
         return {
             "K": self.K, "size": list(self.size), "seed": self.seed, "scene": scene,
             "backgrounds": list(self.backgrounds), "format": self.layout.fmt,
@@ -97,16 +103,48 @@ class ImageRenderer:
         images = load_backgrounds([Path(p) for p in job.backgrounds], job.size)
         self.backgrounds = BackgroundSource(images, job.size)
         self.noise = NoiseBank(job.size, job.seed)
+        self.tabletop = (
+            self._tabletop_assets(images) if isinstance(job.scene, TabletopConfig) else None
+        )
+
+    def _tabletop_assets(self, photos: list[np.ndarray]) -> TabletopAssets:
+        """Upload the textured primitives, distractor meshes and textures; their Restables."""
+        for name, make in TEXTURED_PRIMITIVES.items():
+            textured = make()
+            self.renderer.add_mesh(name, textured.mesh, tex=textured.tex)
+        distractors = []
+        for i, path in enumerate(self.job.scene.distractor_meshes):
+            mesh = load_mesh(Path(path))
+            self.renderer.add_mesh(f"distractor_{i}", mesh)
+            distractors.append(restable(f"distractor_{i}", mesh))
+        bank = TextureBank(photos, self.job.seed)
+        self.renderer.set_textures(bank.layers)
+        restables = [restable(str(o.obj_id), o.mesh) for o in self.objects]
+        return TabletopAssets(self.objects, restables, distractors, bank)
+
+    def compose(
+        self, rng: np.random.Generator
+    ) -> tuple[list[Placed], Lighting | RoomLighting, np.ndarray]:
+        """The scene, its lighting and the (H, W, 3) uint8 background of one image."""
+        if self.tabletop is not None:
+            scene = sample_tabletop(rng, self.job.scene, self.tabletop)
+            light = sample_room_lighting(rng, scene.R_wc)
+            return scene.placed, light, self.backgrounds.sample(rng)
+        placed = sample_scene(rng, self.job.scene, self.objects, self.K, self.job.size)
+        light = sample_lighting(rng)
+        return placed, light, self.backgrounds.sample(rng)
+
+    def develop(self, rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
+        """The camera's effects on the composited (H, W, 3) uint8 RGB image."""
+        return camera_effects(rng, image, self.noise)
 
     def render(self, index: int) -> RenderedImage:
         """Image ``index`` with its masks and BOP record (not written)."""
         rng = np.random.default_rng([self.job.seed, index])
-        placed = sample_scene(rng, self.job.scene, self.objects, self.K, self.job.size)
-        light = sample_lighting(rng)
-        background = self.backgrounds.sample(rng)
+        placed, light, background = self.compose(rng)
         render, labels, coverage = self.renderer.render(self.K, [p.item for p in placed], light)
         masks = instance_masks(self.renderer, self.K, placed, labels, coverage, self.box_corners)
-        rgb = camera_effects(rng, composite(render, labels, background), self.noise)
+        rgb = self.develop(rng, composite(render, labels, background))
         # Instances with no visible pixel (outside the image or hidden) are not annotated.
         instances = [p for p in placed if p.obj_id is not None]
         kept = [(p, m) for p, m in zip(instances, masks, strict=True) if m.info["px_count_visib"]]

@@ -1,11 +1,18 @@
-"""Simple meshes (box, cylinder, sphere) used as distractors and occluders.
+"""Simple meshes (box, cylinder, sphere, plane) used as distractors, occluders and table.
 
 All are centred on the origin with unit size (box edges 1, cylinder radius 0.5 and
-height 1, sphere radius 0.5); the scene scales them per axis. Colours are white: the
-renderer tints them per draw.
+height 1, sphere radius 0.5, plane a unit square in z = 0 facing +z); the scene scales
+them per axis. Colours are white: the renderer tints them per draw.
+
+The textured ones also carry texture axes (N, 6) per vertex: vectors tu (3,) and tv (3,)
+such that the texture coordinate, in mm, of a vertex drawn with per-axis scale S is
+(tu . S, tv . S). A box face or a cap thus gets the planar coordinates of its two
+in-plane axes and a cylinder's side its arc length and height, whatever the scale.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -84,3 +91,84 @@ def sphere_mesh(rings: int = 12, segments: int = 24) -> Mesh:
 
 
 PRIMITIVES = {"box": box_mesh, "cylinder": cylinder_mesh, "sphere": sphere_mesh}
+
+
+@dataclass
+class TexturedMesh:
+    """A mesh with texture axes (N, 6): tu (3,) and tv (3,) per vertex (module docstring)."""
+
+    mesh: Mesh
+    tex: np.ndarray
+
+
+def _planar_axes(positions: np.ndarray, normal_axis: np.ndarray) -> np.ndarray:
+    """Texture axes (N, 6) of flat faces: the two coordinates other than the normal's axis."""
+    tex = np.zeros((len(positions), 6))
+    for i, (point, k) in enumerate(zip(positions, normal_axis, strict=True)):
+        a, b = [axis for axis in range(3) if axis != k]
+        tex[i, a], tex[i, 3 + b] = point[a], point[b]
+    return tex
+
+
+def textured_box() -> TexturedMesh:
+    """Unit cube (as ``box_mesh``) with planar texture axes per face."""
+    mesh = box_mesh()
+    return TexturedMesh(mesh, _planar_axes(mesh.vertices, np.abs(mesh.normals).argmax(axis=1)))
+
+
+def textured_cylinder(segments: int = 32) -> TexturedMesh:
+    """Cylinder of radius 0.5 and height 1 along z: a smooth side whose seam vertices are
+    doubled (the arc-length coordinate runs 0..pi around) and two flat caps."""
+    angle = 2 * np.pi * np.arange(segments + 1) / segments
+    ring = np.stack([0.5 * np.cos(angle), 0.5 * np.sin(angle)], axis=1)
+    ring[-1] = ring[0]  # the seam: the same point twice, exactly
+    n = segments + 1
+    side = np.vstack([np.c_[ring, np.full(n, -0.5)], np.c_[ring, np.full(n, 0.5)]])
+    side_normals = np.tile(np.c_[np.cos(angle), np.sin(angle), np.zeros(n)], (2, 1))
+    side_tex = np.zeros((2 * n, 6))
+    side_tex[:, 0] = np.tile(0.5 * angle, 2)
+    side_tex[:, 5] = side[:, 2]
+    i = np.arange(segments)
+    side_faces = np.concatenate(
+        [np.stack([i, i + 1, i + n], 1), np.stack([i + 1, i + 1 + n, i + n], 1)]
+    )
+    vertices, normals, tex, faces = [side], [side_normals], [side_tex], [side_faces]
+    start = 2 * n
+    for z in (-0.5, 0.5):
+        cap = np.vstack([[0.0, 0.0, z], np.c_[ring[:-1], np.full(segments, z)]])
+        rim = start + 1 + i
+        rim_next = start + 1 + (i + 1) % segments
+        centre = np.full(segments, start)
+        order = [centre, rim_next, rim] if z < 0 else [centre, rim, rim_next]
+        vertices.append(cap)
+        normals.append(np.tile([0.0, 0.0, np.sign(z)], (segments + 1, 1)))
+        tex.append(_planar_axes(cap, np.full(segments + 1, 2)))
+        faces.append(np.stack(order, 1))
+        start += segments + 1
+    vertices = np.vstack(vertices)
+    mesh = Mesh(
+        vertices,
+        np.concatenate(faces),
+        np.full((len(vertices), 3), 255, np.uint8),
+        np.vstack(normals),
+    )
+    return TexturedMesh(mesh, np.vstack(tex))
+
+
+def plane_mesh() -> TexturedMesh:
+    """Unit square in z = 0 centred at the origin, facing +z, with planar texture axes."""
+    corners = np.array([[-0.5, -0.5, 0.0], [0.5, -0.5, 0.0], [0.5, 0.5, 0.0], [-0.5, 0.5, 0.0]])
+    mesh = Mesh(
+        corners,
+        np.array([[0, 1, 2], [0, 2, 3]]),
+        np.full((4, 3), 255, np.uint8),
+        np.tile([0.0, 0.0, 1.0], (4, 1)),
+    )
+    return TexturedMesh(mesh, _planar_axes(corners, np.full(4, 2)))
+
+
+TEXTURED_PRIMITIVES = {
+    "textured_box": textured_box,
+    "textured_cylinder": textured_cylinder,
+    "plane": plane_mesh,
+}

@@ -1,8 +1,11 @@
 """Offscreen rasteriser: moderngl on a standalone EGL context (Mesa llvmpipe on a CPU).
 
 One pass draws a whole scene with a z-buffer into an RGBA8 target: RGB is the shaded
-colour, A the instance label (0 background, 1..254 object instances, 255 distractors),
-so one read-back gives the image and the visible masks. The same pass ORs bit (label - 1)
+colour, A the instance label (0 background, 1..254 object instances, 255 distractors,
+tables and walls), so one read-back gives the image and the visible masks. Scenes lit
+by ``Lighting`` use the flat program (vertex colours, one light); scenes lit by
+``RoomLighting`` first draw a shadow map from the main light, then use the room program
+(textures, several lights, soft shadows). The same pass ORs bit (label - 1)
 into a 32-bit coverage image for every fragment of labels 1..32, before the depth test,
 which gives each instance's full (unoccluded) silhouette inside the image for free. A
 second, colour-free pass draws one instance alone into a window of the image plane
@@ -19,79 +22,37 @@ import numpy as np
 from bislim6d.runtime.errors import Bislim6dError
 from bislim6d.runtime.ply import Mesh
 
-from .geometry import gl_projection, shifted_intrinsics
+from . import shaders
+from .geometry import gl_projection, look_at_rotation, shifted_intrinsics
 
 DISTRACTOR_LABEL = 255
 COVERAGE_LABELS = 32  # labels 1..32 get a bit in the coverage image
 NEAR_MM, FAR_MM = 10.0, 20000.0
-
-# Pose of one draw: projection P, rotation R, translation t (mm), per-axis scale S.
-_POSE = """
-#version 330
-uniform mat4 P;
-uniform mat3 R;
-uniform vec3 t;
-uniform vec3 S;
-in vec3 in_pos;
-"""
-
-_VERTEX = (
-    _POSE
-    + """
-in vec3 in_normal;
-in vec3 in_color;
-out vec3 v_cam;
-out vec3 v_normal;
-out vec3 v_color;
-void main() {
-    v_cam = R * (S * in_pos) + t;
-    v_normal = R * (in_normal / S);
-    v_color = in_color;
-    gl_Position = P * vec4(v_cam, 1.0);
-}
-"""
-)
-
-_SHADED = """
-#version 430
-layout(r32ui, binding = 0) uniform uimage2D coverage;
-uniform uint coverage_bit;
-uniform vec3 tint;
-uniform float label;
-uniform vec3 light_dir;
-uniform vec3 light_color;
-uniform vec3 ambient;
-uniform float specular;
-uniform float shininess;
-in vec3 v_cam;
-in vec3 v_normal;
-in vec3 v_color;
-out vec4 f_color;
-void main() {
-    // Runs for every fragment: with an image store, the depth test comes after the shader.
-    if (coverage_bit != 0u) imageAtomicOr(coverage, ivec2(gl_FragCoord.xy), coverage_bit);
-    vec3 n = normalize(v_normal);
-    vec3 view = normalize(-v_cam);
-    if (dot(n, view) < 0.0) n = -n;  // two-sided: meshes need not be consistently wound
-    float diffuse = max(dot(n, light_dir), 0.0);
-    float spec = pow(max(dot(reflect(-light_dir, n), view), 0.0), shininess);
-    vec3 albedo = v_color * tint;
-    vec3 rgb = albedo * (ambient + diffuse * light_color) + specular * spec * light_color;
-    f_color = vec4(clamp(rgb, 0.0, 1.0), label / 255.0);
-}
-"""
-
-_SILHOUETTE_VERTEX = _POSE + "void main() { gl_Position = P * vec4(R * (S * in_pos) + t, 1.0); }"
-
-_SILHOUETTE = """
-#version 330
-out float f_mask;
-void main() { f_mask = 1.0; }
-"""
+SHADOW_MAP_SIZE = 1024
+DENSE_FACES = 2000  # untextured meshes with more faces are lit per vertex in room light
+TEXTURE_UNIT, SHADOW_UNIT = 1, 2
 
 
 class RendererError(Bislim6dError):
     """No OpenGL context could be created (no EGL, no Mesa)."""
+
+
+@dataclass
+class Material:
+    """Surface of one draw under ``RoomLighting``.
+
+    Attributes:
+        layer: texture array layer, or -1 for vertex colours only.
+        tex_transform: (2, 3) texture coordinate (mm, homogeneous) -> texture space, in
+            which one period of the mirrored repeat is 2 units.
+        specular: Phong specular strength.
+        shininess: Phong exponent.
+    """
+
+    layer: int = -1
+    tex_transform: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    specular: float = 0.1
+    shininess: float = 20.0
 
 
 @dataclass
@@ -105,6 +66,8 @@ class DrawItem:
         label: 1..254 for object instances, ``DISTRACTOR_LABEL`` for distractors.
         scale: (3,) per-axis scale applied in the model frame (primitives), else ones.
         tint: (3,) RGB factors multiplying the vertex colours.
+        material: texture and gloss under ``RoomLighting`` (ignored by ``Lighting``).
+        casts_shadow: whether it is drawn into the shadow map (not tables and walls).
     """
 
     key: str
@@ -113,6 +76,8 @@ class DrawItem:
     label: int
     scale: np.ndarray = field(default_factory=lambda: np.ones(3))
     tint: np.ndarray = field(default_factory=lambda: np.ones(3))
+    material: Material = field(default_factory=lambda: Material())
+    casts_shadow: bool = True
 
 
 @dataclass
@@ -134,14 +99,40 @@ class Lighting:
     shininess: float = 20.0
 
 
+@dataclass
+class RoomLighting:
+    """Directional lights over a table and hemispheric ambient, all in the camera frame.
+
+    Attributes:
+        directions: (L, 3) unit vectors towards each light (1 <= L <= MAX_LIGHTS); the
+            first light casts shadows.
+        colors: (L, 3) RGB intensities.
+        ambient_up, ambient_down: (3,) RGB ambient on surfaces facing along / against up.
+        up: (3,) unit table normal.
+        penumbra_mm: radius of the soft shadow edge on the receiving surface.
+    """
+
+    directions: np.ndarray
+    colors: np.ndarray
+    ambient_up: np.ndarray
+    ambient_down: np.ndarray
+    up: np.ndarray
+    penumbra_mm: float = 5.0
+
+
 def _f4(array: np.ndarray) -> bytes:
     return np.ascontiguousarray(array, dtype="f4").tobytes()
 
 
-def cache_friendly(mesh: Mesh) -> Mesh:
-    """The same mesh with faces in Morton order of their centroids and vertices renumbered
-    by first use, so neighbouring triangles share recently shaded vertices (measured ~30%
-    faster on llvmpipe for the LM-O meshes; the rendered pixels are identical)."""
+def cache_order(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """Faces in Morton order of their centroids and vertices renumbered by first use, so
+    neighbouring triangles share recently shaded vertices (measured ~30% faster on
+    llvmpipe for the LM-O meshes; the rendered pixels are identical).
+
+    Returns:
+        order: (V,) old index of each new vertex.
+        faces: (F, 3) the reordered faces in new vertex indices.
+    """
     centroids = mesh.vertices[mesh.faces].mean(axis=1)
     lo, span = centroids.min(axis=0), np.ptp(centroids, axis=0) + 1e-9
     cells = ((centroids - lo) / span * 1023).astype(np.int64)  # 10 bits per axis
@@ -154,7 +145,30 @@ def cache_friendly(mesh: Mesh) -> Mesh:
     order = used[np.argsort(first)]
     renumber = np.empty(len(mesh.vertices), np.int64)
     renumber[order] = np.arange(len(order))
-    return Mesh(mesh.vertices[order], renumber[faces], mesh.colors[order], mesh.normals[order])
+    return order, renumber[faces]
+
+
+def cluster_vertices(
+    vertices: np.ndarray, faces: np.ndarray, cell_mm: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A coarser copy of a mesh by vertex clustering: the vertices in each cube of side
+    ``cell_mm`` merge into their mean, and the triangles that collapse are dropped.
+
+    The copy stays within about one cell of the original surface: it is the shadow
+    casters' mesh (a shadow edge moves by at most a cell; penumbrae are wider).
+
+    Returns:
+        vertices (M, 3) mm and faces (G, 3).
+    """
+    cells = np.floor((vertices - vertices.min(axis=0)) / cell_mm).astype(np.int64)
+    _, cluster, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    cluster = cluster.reshape(-1)
+    merged = np.zeros((len(counts), 3))
+    np.add.at(merged, cluster, vertices)
+    merged /= counts[:, None]
+    tri = cluster[faces]
+    keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+    return merged, tri[keep]
 
 
 def is_closed_and_outward(mesh: Mesh) -> bool:
@@ -210,9 +224,17 @@ class Renderer:
         self.ctx = _create_context()
         self.width, self.height, self.margin = width, height, margin
         canvas = (width + 2 * margin, height + 2 * margin)
-        self.shaded = self.ctx.program(vertex_shader=_VERTEX, fragment_shader=_SHADED)
+        self.flat = self.ctx.program(
+            vertex_shader=shaders.FLAT_VERTEX, fragment_shader=shaders.FLAT_FRAGMENT
+        )
+        self.room_pixel = self.ctx.program(
+            vertex_shader=shaders.ROOM_PIXEL_VERTEX, fragment_shader=shaders.ROOM_PIXEL_FRAGMENT
+        )
+        self.room_vertex = self.ctx.program(
+            vertex_shader=shaders.ROOM_VERTEX_VERTEX, fragment_shader=shaders.ROOM_VERTEX_FRAGMENT
+        )
         self.silhouette = self.ctx.program(
-            vertex_shader=_SILHOUETTE_VERTEX, fragment_shader=_SILHOUETTE
+            vertex_shader=shaders.SILHOUETTE_VERTEX, fragment_shader=shaders.SILHOUETTE_FRAGMENT
         )
         self.fbo = self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(canvas, 4)],
@@ -224,32 +246,80 @@ class Renderer:
         self.sil_fbo = self.ctx.framebuffer(
             color_attachments=[self.ctx.renderbuffer(self.max_window, 1)]
         )
+        self.moments = self.ctx.program(
+            vertex_shader=shaders.SILHOUETTE_VERTEX, fragment_shader=shaders.MOMENTS_FRAGMENT
+        )
+        shadow_size = (SHADOW_MAP_SIZE, SHADOW_MAP_SIZE)
+        self.shadow_map = self.ctx.texture(shadow_size, 2, dtype="f4")
+        self.shadow_map.repeat_x = self.shadow_map.repeat_y = False
+        self.shadow_fbo = self.ctx.framebuffer(
+            color_attachments=[self.shadow_map],
+            depth_attachment=self.ctx.depth_renderbuffer(shadow_size),
+        )
+        self._shadow_extent_mm = 1.0  # side of the square the shadow map covers
+        self.textures = None
         self._vaos: dict[str, tuple] = {}
+        self._radii: dict[str, float] = {}
 
     @_in_own_context
-    def add_mesh(self, key: str, mesh: Mesh, cull: bool | None = None) -> None:
+    def add_mesh(
+        self, key: str, mesh: Mesh, cull: bool | None = None, tex: np.ndarray | None = None
+    ) -> None:
         """Upload a mesh (vertices mm, faces, colours uint8, normals) under a name.
 
         ``cull`` skips back faces; by default it is on for closed meshes wound outward,
-        whose back faces can never be seen, and off for all others.
+        whose back faces can never be seen, and off for all others. ``tex`` (N, 6) are
+        the vertices' texture axes (``primitives`` module docstring). Under room light,
+        meshes without ``tex`` and with more than DENSE_FACES faces are lit per vertex.
         """
         if cull is None:
             cull = is_closed_and_outward(mesh)
-        mesh = cache_friendly(mesh)
-        pos = self.ctx.buffer(_f4(mesh.vertices))
-        normals = self.ctx.buffer(_f4(mesh.normals))
-        colors = self.ctx.buffer(np.ascontiguousarray(mesh.colors, dtype="u1").tobytes())
-        index = self.ctx.buffer(np.ascontiguousarray(mesh.faces, dtype="i4").tobytes())
-        shaded = self.ctx.vertex_array(
-            self.shaded,
-            [(pos, "3f", "in_pos"), (normals, "3f", "in_normal"), (colors, "3f1", "in_color")],
-            index,
-            index_element_size=4,
-        )
+        order, faces = cache_order(mesh)
+        pos = self.ctx.buffer(_f4(mesh.vertices[order]))
+        normals = self.ctx.buffer(_f4(mesh.normals[order]))
+        colors = self.ctx.buffer(np.ascontiguousarray(mesh.colors[order], dtype="u1").tobytes())
+        index = self.ctx.buffer(np.ascontiguousarray(faces, dtype="i4").tobytes())
+        common = [(pos, "3f", "in_pos"), (normals, "3f", "in_normal"), (colors, "3f1", "in_color")]
+        flat = self.ctx.vertex_array(self.flat, common, index, index_element_size=4)
+        if tex is None and len(faces) > DENSE_FACES:
+            room = self.ctx.vertex_array(self.room_vertex, common, index, index_element_size=4)
+        else:
+            tex = np.zeros((len(mesh.vertices), 6)) if tex is None else tex
+            tex_axes = self.ctx.buffer(_f4(tex[order]))
+            room = self.ctx.vertex_array(
+                self.room_pixel,
+                [*common, (tex_axes, "3f 3f", "in_tex_u", "in_tex_v")],
+                index,
+                index_element_size=4,
+            )
         silhouette = self.ctx.vertex_array(
             self.silhouette, [(pos, "3f", "in_pos")], index, index_element_size=4
         )
-        self._vaos[key] = (shaded, silhouette, cull)
+        moments = self.ctx.vertex_array(self.moments, *self._caster_buffers(mesh))
+        self._vaos[key] = (flat, room, silhouette, moments, cull)
+        self._radii[key] = float(np.linalg.norm(mesh.vertices, axis=1).max())
+
+    def _caster_buffers(self, mesh: Mesh) -> tuple[list, object]:
+        """Vertex and index buffers of the mesh drawn into the shadow map: dense meshes
+        clustered to cells of 1/40 of their size (at least 3 mm)."""
+        vertices, faces = mesh.vertices, mesh.faces
+        if len(faces) > DENSE_FACES:
+            size = float(np.ptp(vertices, axis=0).max())
+            vertices, faces = cluster_vertices(vertices, faces, max(3.0, size / 40))
+        pos = self.ctx.buffer(_f4(vertices))
+        index = self.ctx.buffer(np.ascontiguousarray(faces, dtype="i4").tobytes())
+        return [(pos, "3f", "in_pos")], index
+
+    @_in_own_context
+    def set_textures(self, layers: np.ndarray) -> None:
+        """Upload the texture layers (L, S, S, 3) uint8 RGB that materials refer to."""
+        count, size = layers.shape[0], layers.shape[1]
+        if self.textures is not None:
+            self.textures.release()
+        self.textures = self.ctx.texture_array(
+            (size, size, count), 3, np.ascontiguousarray(layers, np.uint8).tobytes()
+        )
+        self.textures.build_mipmaps()
 
     def _set_culling(self, cull: bool) -> None:
         import moderngl
@@ -268,9 +338,16 @@ class Renderer:
         program["t"].write(_f4(item.t))
         program["S"].write(_f4(item.scale))
 
+    @staticmethod
+    def _set_instance(program, item: DrawItem) -> None:
+        program["tint"].write(_f4(item.tint))
+        program["label"].value = float(item.label)
+        has_bit = 1 <= item.label <= COVERAGE_LABELS
+        program["coverage_bit"].value = 1 << (item.label - 1) if has_bit else 0
+
     @_in_own_context
     def render(
-        self, K: np.ndarray, items: list[DrawItem], light: Lighting
+        self, K: np.ndarray, items: list[DrawItem], light: Lighting | RoomLighting
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Draw a scene with depth testing.
 
@@ -283,6 +360,9 @@ class Renderer:
         """
         import moderngl
 
+        room = isinstance(light, RoomLighting)
+        if room:
+            shadow_P = self._draw_shadow_map(items, light)
         m = self.margin
         canvas_w, canvas_h = self.width + 2 * m, self.height + 2 * m
         self.fbo.use()
@@ -291,28 +371,120 @@ class Renderer:
         self.coverage.write(self._zeros)
         self.coverage.bind_to_image(0, read=True, write=True)
         self.ctx.enable(moderngl.DEPTH_TEST)
-        program = self.shaded
         P = gl_projection(shifted_intrinsics(K, -m, -m), canvas_w, canvas_h, NEAR_MM, FAR_MM)
+        if room:
+            self._set_room_lighting(light, shadow_P, P)
+        else:
+            self._set_flat_lighting(light, P)
+        for item in items:
+            flat, room_vao, _, _, cull = self._vaos[item.key]
+            vao = room_vao if room else flat
+            self._set_pose(vao.program, item)
+            self._set_instance(vao.program, item)
+            self._set_culling(cull)
+            if room:
+                self._set_material(vao.program, item.material)
+                # Only objects need the margin (for their coverage bits).
+                self.ctx.scissor = None if item.label <= COVERAGE_LABELS else (m, m, *self.size)
+            vao.render()
+        self.ctx.scissor = None
+        raw = self.fbo.read(viewport=(m, m, self.width, self.height), components=4, alignment=1)
+        image = np.frombuffer(raw, np.uint8).reshape(self.height, self.width, 4)
+        self.ctx.memory_barrier()
+        coverage = np.frombuffer(self.coverage.read(), np.uint32).reshape(canvas_h, canvas_w)
+        return image[:, :, :3], image[:, :, 3], coverage
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) px of the image."""
+        return self.width, self.height
+
+    def _set_flat_lighting(self, light: Lighting, P: np.ndarray) -> None:
+        program = self.flat
         program["P"].write(_f4(P.T))
         program["light_dir"].write(_f4(light.direction / np.linalg.norm(light.direction)))
         program["light_color"].write(_f4(light.color))
         program["ambient"].write(_f4(light.ambient))
         program["specular"].value = float(light.specular)
         program["shininess"].value = float(light.shininess)
-        for item in items:
-            self._set_pose(program, item)
-            program["tint"].write(_f4(item.tint))
-            program["label"].value = float(item.label)
-            has_bit = 1 <= item.label <= COVERAGE_LABELS
-            program["coverage_bit"].value = 1 << (item.label - 1) if has_bit else 0
-            shaded, _, cull = self._vaos[item.key]
+
+    def _set_room_lighting(self, light: RoomLighting, shadow_P: np.ndarray, P: np.ndarray) -> None:
+        count = len(light.directions)
+        if not 1 <= count <= shaders.MAX_LIGHTS:
+            raise ValueError(f"RoomLighting needs 1..{shaders.MAX_LIGHTS} lights, got {count}")
+        directions = np.zeros((shaders.MAX_LIGHTS, 3))
+        colors = np.zeros((shaders.MAX_LIGHTS, 3))  # unused lights stay black
+        directions[:count] = light.directions / np.linalg.norm(
+            light.directions, axis=1, keepdims=True
+        )
+        colors[:count] = light.colors
+        texel_mm = self._shadow_extent_mm / SHADOW_MAP_SIZE
+        lod = float(np.log2(max(light.penumbra_mm / texel_mm, 1.0)))
+        for program in (self.room_pixel, self.room_vertex):
+            program["P"].write(_f4(P.T))
+            program["light_dir"].write(_f4(directions))
+            program["light_color"].write(_f4(colors))
+            program["ambient_up"].write(_f4(light.ambient_up))
+            program["ambient_down"].write(_f4(light.ambient_down))
+            program["up"].write(_f4(light.up / np.linalg.norm(light.up)))
+            program["shadow_P"].write(_f4(shadow_P.T))
+            program["shadow_lod"].value = lod
+            program["shadow_moments"].value = SHADOW_UNIT
+        self.room_pixel["textures"].value = TEXTURE_UNIT
+        if self.textures is not None:
+            self.textures.use(location=TEXTURE_UNIT)
+        self.shadow_map.use(location=SHADOW_UNIT)
+
+    def _set_material(self, program, material: Material) -> None:
+        program["specular"].value = float(material.specular)
+        program["shininess"].value = float(material.shininess)
+        if program is self.room_pixel:
+            program["layer"].value = int(material.layer if self.textures is not None else -1)
+            # mat3x2 is column-major: the columns are those of the (2, 3) matrix.
+            program["tex_transform"].write(_f4(np.asarray(material.tex_transform).T))
+
+    def _draw_shadow_map(self, items: list[DrawItem], light: RoomLighting) -> np.ndarray:
+        """Depth moments (z, z^2) of the shadow casters seen from the first light,
+        orthographically over the smallest sphere about their centroid that holds their
+        bounding spheres, then mipmapped (the mip level of a lookup blurs the shadow).
+
+        Returns:
+            (4, 4) camera point (mm, homogeneous) -> (u, v, depth, 1) in the shadow map.
+        """
+        import moderngl
+
+        casters = [item for item in items if item.casts_shadow]
+        towards = light.directions[0] / np.linalg.norm(light.directions[0])
+        view = look_at_rotation(-towards, np.array([0.0, -1.0, 0.0]))  # rows: light axes
+        if casters:
+            centres = np.array([item.t for item in casters])
+            centre = centres.mean(axis=0)
+            reach = np.array([self._bound_radius(item) for item in casters])
+            radius = float((np.linalg.norm(centres - centre, axis=1) + reach).max())
+        else:
+            centre, radius = np.zeros(3), 1.0
+        self._shadow_extent_mm = 2.0 * radius
+        clip = np.eye(4)
+        clip[:3, :3] = view / radius
+        clip[:3, 3] = -view @ centre / radius
+        self.shadow_fbo.use()
+        self.ctx.viewport = (0, 0, SHADOW_MAP_SIZE, SHADOW_MAP_SIZE)
+        self.shadow_fbo.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
+        self.ctx.enable(moderngl.DEPTH_TEST)
+        self.moments["P"].write(_f4(clip.T))
+        for item in casters:
+            self._set_pose(self.moments, item)
+            *_, moments, cull = self._vaos[item.key]
             self._set_culling(cull)
-            shaded.render()
-        raw = self.fbo.read(viewport=(m, m, self.width, self.height), components=4, alignment=1)
-        image = np.frombuffer(raw, np.uint8).reshape(self.height, self.width, 4)
-        self.ctx.memory_barrier()
-        coverage = np.frombuffer(self.coverage.read(), np.uint32).reshape(canvas_h, canvas_w)
-        return image[:, :, :3], image[:, :, 3], coverage
+            moments.render()
+        self.shadow_map.build_mipmaps()
+        to_unit = np.diag([0.5, 0.5, 0.5, 1.0])
+        to_unit[:3, 3] = 0.5
+        return to_unit @ clip
+
+    def _bound_radius(self, item: DrawItem) -> float:
+        """mm, radius about the item's origin of a sphere holding it (scale included)."""
+        return self._radii[item.key] * float(np.max(item.scale))
 
     @_in_own_context
     def render_silhouette(
@@ -342,7 +514,7 @@ class Renderer:
             _f4(gl_projection(shifted_intrinsics(K, x0, y0), w, h, NEAR_MM, FAR_MM).T)
         )
         self._set_pose(program, item)
-        _, silhouette, cull = self._vaos[item.key]
+        _, _, silhouette, _, cull = self._vaos[item.key]
         self._set_culling(cull)
         silhouette.render()
         raw = self.sil_fbo.read(viewport=(0, 0, w, h), components=1, alignment=1)

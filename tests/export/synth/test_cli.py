@@ -169,3 +169,61 @@ def test_a_worker_that_cannot_start_stops_the_run(box_ply: Path, tmp_path: Path)
     args = ["synth", str(box_ply), str(tmp_path / "o"), "--n", "2", "--workers", "2", "--quiet"]
     result = CliRunner().invoke(cli, [*args, "--backgrounds", str(tmp_path / "bg")])
     assert result.exit_code != 0 and "broken.jpg: could not decode" in str(result.exception)
+
+
+@pytest.fixture
+def two_box_models(tmp_path: Path) -> Path:
+    """A BOP models folder with two boxes of different shapes (obj 1 and obj 2)."""
+    from synth_helpers import coloured_box
+
+    from bislim6d.runtime.ply import write_ply
+
+    models = tmp_path / "models"
+    models.mkdir()
+    write_ply(models / "obj_000001.ply", coloured_box((60.0, 40.0, 80.0)))
+    write_ply(models / "obj_000002.ply", coloured_box((120.0, 50.0, 30.0)))
+    return models
+
+
+def test_tabletop_ground_truth_matches_the_masks(renderer, two_box_models, tmp_path) -> None:
+    out = tmp_path / "table"
+    run_synth(two_box_models, out, *ARGS, "--n", "6", "--size", "320x240")
+    settings = json.loads((out / "synth_settings.json").read_text())
+    assert settings["scene"]["mode"] == "tabletop"
+    data = BopDataset(out)
+    seen = 0
+    for frame in data:
+        ids = [gt.obj_id for gt in frame.gt]
+        assert len(set(ids)) == len(ids)  # two objects, 1-2 per image: never twice
+        for gt in frame.gt:
+            full = cv2.imread(str(frame.mask_path(gt.inst, visible=False)), cv2.IMREAD_GRAYSCALE)
+            visible = cv2.imread(str(frame.mask_path(gt.inst)), cv2.IMREAD_GRAYSCALE) > 0
+            assert not np.any(visible & (full == 0))
+            # A box's centre projects inside its silhouette whatever the pose.
+            u, v = np.rint(project(data.objects[gt.obj_id].keypoints[:1], gt.R, gt.t, frame.K)[0])
+            if 0 <= u < 320 and 0 <= v < 240:
+                assert full[int(v), int(u)] > 0
+                seen += 1
+    assert seen >= 4
+
+
+def test_tabletop_options(box_ply: Path, tmp_path: Path) -> None:
+    base = ["synth", str(box_ply), str(tmp_path / "o"), "--n", "1", "--quiet"]
+    for extra, message in [
+        (["--scene", "float", "--elevation", "20-60"], "only with --scene tabletop"),
+        (["--elevation", "20-95"], "above 90"),
+        (["--distractor-meshes", str(tmp_path / "none")], "mesh folder not found"),
+    ]:
+        result = CliRunner().invoke(cli, [*base, *extra])
+        assert result.exit_code != 0 and message in result.output + str(result.exception)
+
+
+def test_distractor_meshes_and_float_settings(renderer, box_ply, two_box_models, tmp_path) -> None:
+    out = tmp_path / "with_meshes"
+    run_synth(box_ply, out, *ARGS, "--n", "2", "--distractor-meshes", two_box_models)
+    settings = json.loads((out / "synth_settings.json").read_text())
+    assert len(settings["scene"]["distractor_meshes"]) == 2
+    floating = tmp_path / "float"
+    run_synth(box_ply, floating, *ARGS, "--n", "1", "--scene", "float")
+    scene = json.loads((floating / "synth_settings.json").read_text())["scene"]
+    assert "mode" not in scene and scene["objects_per_image"] == [3, 8]  # as before tabletop
