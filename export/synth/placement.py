@@ -96,6 +96,17 @@ def yaw_matrix(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+_SIGNS = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+
+
+def _axes(yaw: np.ndarray) -> np.ndarray:
+    """(..., 2, 2) edge directions (rows) of rectangles turned by ``yaw`` (...,) radians."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    axes = np.empty((*np.shape(yaw), 2, 2))
+    axes[..., 0, 0], axes[..., 0, 1], axes[..., 1, 0], axes[..., 1, 1] = c, s, -s, c
+    return axes
+
+
 @dataclass(frozen=True)
 class Footprint:
     """A rectangle on the table plane.
@@ -113,8 +124,7 @@ class Footprint:
     @property
     def axes(self) -> np.ndarray:
         """(2, 2) unit axes of the rectangle as rows."""
-        c, s = np.cos(self.yaw), np.sin(self.yaw)
-        return np.array([[c, s], [-s, c]])
+        return _axes(np.float64(self.yaw))
 
     @property
     def radius(self) -> float:
@@ -123,20 +133,42 @@ class Footprint:
 
     def corners(self) -> np.ndarray:
         """(4, 2) mm corners, counter-clockwise."""
-        signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
-        return self.centre + (signs * self.half) @ self.axes
+        return self.centre + (_SIGNS * self.half) @ self.axes
+
+
+def _arrays(footprints: list[Footprint]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (N, 2), half extents (N, 2) and edge directions (N, 2, 2) of rectangles."""
+    if not footprints:
+        return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2, 2))
+    centres = np.array([f.centre for f in footprints])
+    halves = np.array([f.half for f in footprints])
+    return centres, halves, _axes(np.array([f.yaw for f in footprints]))
+
+
+def overlap_matrix(a: tuple, b: tuple, gap: float = 0.0) -> np.ndarray:
+    """(T, N) bool: which of rectangles ``a`` come closer than ``gap`` mm to which of ``b``.
+
+    ``a`` and ``b`` are (centres, halves, axes) as from ``_arrays``. Separating-axis test
+    on the rectangles grown by gap / 2: two rectangles are apart when their projections
+    on one of their four edge directions are.
+    """
+    (ca, ha, axa), (cb, hb, axb) = a, b
+    ha, hb = ha + 0.5 * gap, hb + 0.5 * gap
+    offset = cb[None] - ca[:, None]  # (T, N, 2)
+    apart = np.zeros((len(ca), len(cb)), bool)
+    for k in range(2):
+        u = axa[:, k]  # (T, 2): an edge direction of each a
+        reach = ha[:, k, None] + (np.abs(np.einsum("njd,td->tnj", axb, u)) * hb).sum(axis=2)
+        apart |= np.abs(np.einsum("tnd,td->tn", offset, u)) >= reach
+        v = axb[:, k]  # (N, 2): an edge direction of each b
+        across = np.abs(np.einsum("tjd,nd->tnj", axa, v)) * ha[:, None]
+        apart |= np.abs(np.einsum("tnd,nd->tn", offset, v)) >= hb[None, :, k] + across.sum(axis=2)
+    return ~apart
 
 
 def footprints_overlap(a: Footprint, b: Footprint, gap: float = 0.0) -> bool:
-    """Whether two rectangles come closer than ``gap`` mm (separating-axis test on the
-    rectangles grown by gap / 2)."""
-    offset = b.centre - a.centre
-    for axis in np.vstack([a.axes, b.axes]):
-        reach_a = np.abs(a.axes @ axis) @ (a.half + 0.5 * gap)
-        reach_b = np.abs(b.axes @ axis) @ (b.half + 0.5 * gap)
-        if abs(offset @ axis) >= reach_a + reach_b:
-            return False
-    return True
+    """Whether two rectangles come closer than ``gap`` mm."""
+    return bool(overlap_matrix(_arrays([a]), _arrays([b]), gap)[0, 0])
 
 
 def resting_transform(pose: RestPose, footprint: Footprint) -> tuple[np.ndarray, np.ndarray]:
@@ -149,16 +181,31 @@ def resting_transform(pose: RestPose, footprint: Footprint) -> tuple[np.ndarray,
 
 def inside(a: Footprint, region: Footprint) -> bool:
     """Whether rectangle ``a`` lies wholly inside rectangle ``region``."""
-    local = (a.corners() - region.centre) @ region.axes.T
-    return bool(np.all(np.abs(local) <= region.half))
+    return bool(_inside(_arrays([a]), region)[0])
 
 
-def _free(
-    candidate: Footprint, placed: list[Footprint], region: Footprint | None, gap_mm: float
-) -> bool:
-    if region is not None and not inside(candidate, region):
-        return False
-    return not any(footprints_overlap(candidate, p, gap_mm) for p in placed)
+def _inside(a: tuple, region: Footprint) -> np.ndarray:
+    """(T,) bool: which rectangles ``a`` (centres, halves, axes) lie wholly inside ``region``."""
+    centres, halves, axes = a
+    corners = centres[:, None] + np.einsum("kj,tj,tjd->tkd", _SIGNS, halves, axes)
+    local = (corners - region.centre) @ region.axes.T
+    return np.all(np.abs(local) <= region.half, axis=(1, 2))
+
+
+def _first_free(
+    candidates: tuple, placed: list[Footprint], region: Footprint | None, gap_mm: float
+) -> Footprint | None:
+    """The first candidate (centres, halves, yaws) inside ``region`` overlapping none of
+    ``placed``, or None."""
+    centres, halves, yaws = candidates
+    rects = (centres, halves, _axes(yaws))
+    free = ~overlap_matrix(rects, _arrays(placed), gap_mm).any(axis=1)
+    if region is not None:
+        free &= _inside(rects, region)
+    if not free.any():
+        return None
+    i = int(np.argmax(free))
+    return Footprint(centres[i], halves[i], float(yaws[i]))
 
 
 def place_near(
@@ -175,28 +222,25 @@ def place_near(
     of ``placed`` and inside ``region`` (when given).
 
     Each try turns the rectangle by a random yaw and puts it in a random direction from
-    the anchor, between touching-close and ``spread_mm`` farther; the distance grows with
-    the tries so crowded anchors still get neighbours. Without anchors it goes at the
-    origin.
+    a random anchor, between touching-close and ``spread_mm`` farther; the distance grows
+    from try to try so crowded anchors still get neighbours, and the first free try wins.
+    Without anchors it goes at the origin.
 
     Returns:
         the footprint, or None when every try failed.
     """
-    radius = float(np.linalg.norm(half))
-    for attempt in range(tries):
-        yaw = float(rng.uniform(0.0, 2.0 * np.pi))
-        if anchors:
-            anchor = anchors[int(rng.integers(len(anchors)))]
-            angle = rng.uniform(0.0, 2.0 * np.pi)
-            reach = 0.5 * (anchor.radius + radius) + rng.uniform(0.0, spread_mm)
-            reach *= 1.0 + attempt / tries
-            centre = anchor.centre + reach * np.array([np.cos(angle), np.sin(angle)])
-        else:
-            centre = np.zeros(2)
-        candidate = Footprint(centre, np.asarray(half, np.float64), yaw)
-        if _free(candidate, placed, region, gap_mm):
-            return candidate
-    return None
+    half = np.asarray(half, np.float64)
+    yaws = rng.uniform(0.0, 2.0 * np.pi, tries)
+    if not anchors:
+        return _first_free((np.zeros((1, 2)), half[None], yaws[:1]), placed, region, gap_mm)
+    centres, _, _ = _arrays(anchors)
+    radii = np.array([a.radius for a in anchors])
+    pick = rng.integers(len(anchors), size=tries)
+    angle = rng.uniform(0.0, 2.0 * np.pi, tries)
+    reach = 0.5 * (radii[pick] + np.linalg.norm(half)) + rng.uniform(0.0, spread_mm, tries)
+    reach *= 1.0 + np.arange(tries) / tries
+    points = centres[pick] + reach[:, None] * np.stack([np.cos(angle), np.sin(angle)], 1)
+    return _first_free((points, np.tile(half, (tries, 1)), yaws), placed, region, gap_mm)
 
 
 def place_in_region(
@@ -209,9 +253,7 @@ def place_in_region(
 ) -> Footprint | None:
     """A footprint of half extents ``half`` (2,) mm at a uniform random point of ``region``,
     randomly turned, inside it and overlapping none of ``placed``; None after ``tries``."""
-    for _ in range(tries):
-        point = region.centre + (rng.uniform(-1.0, 1.0, 2) * region.half) @ region.axes
-        candidate = Footprint(point, np.asarray(half, np.float64), float(rng.uniform(0, 2 * np.pi)))
-        if _free(candidate, placed, region, gap_mm):
-            return candidate
-    return None
+    points = region.centre + (rng.uniform(-1.0, 1.0, (tries, 2)) * region.half) @ region.axes
+    yaws = rng.uniform(0.0, 2.0 * np.pi, tries)
+    halves = np.tile(np.asarray(half, np.float64), (tries, 1))
+    return _first_free((points, halves, yaws), placed, region, gap_mm)
