@@ -53,7 +53,7 @@ from .options import MAX_PER_CLASS_OPTION, THREADS_OPTION, TTA_OPTION
 @click.option(
     "--gflops",
     type=click.FloatRange(min=0.0, min_open=True),
-    help="The network's GFLOPs per image (benchmarks/model_table.md): adds its GFLOP/s.",
+    help="The network's GFLOPs per image (benchmarks/results/model_table.md): adds its GFLOP/s.",
 )
 @click.option(
     "--peak",
