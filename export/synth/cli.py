@@ -24,7 +24,7 @@ from .writer import Layout, write_json_atomic
 SETTINGS_FILE = "synth_settings.json"
 #: Per scene mode, the defaults of the options whose meaning depends on it.
 DEFAULTS = {
-    "tabletop": {"objects_per_image": "1-N", "distractors": "3-15", "distance": "600-1300"},
+    "tabletop": {"objects_per_image": "1-N", "distractors": "4-20", "distance": "600-1300"},
     "float": {"objects_per_image": "3-8", "distractors": "0-4", "distance": "350-1500"},
 }
 
@@ -133,7 +133,7 @@ def _object_ids(text: str | None) -> list[int] | None:
 )
 @click.option(
     "--distractors",
-    help="MIN-MAX distractors per image (default: tabletop 3-15, float 0-4).",
+    help="MIN-MAX distractors per image (default: tabletop 4-20, float 0-4).",
 )
 @click.option(
     "--distance",

@@ -27,13 +27,18 @@ class NoiseBank:
         width, height = size
         rng = np.random.default_rng(seed)
         self.field = rng.standard_normal((2 * height, 2 * width, 3), dtype=np.float32)
+        self.field.flags.writeable = False
         self.size = size
+
+    def window(self, rng: np.random.Generator) -> np.ndarray:
+        """(H, W, 3) float32 unit noise: a read-only view into the field."""
+        width, height = self.size
+        x0, y0 = int(rng.integers(0, width + 1)), int(rng.integers(0, height + 1))
+        return self.field[y0 : y0 + height, x0 : x0 + width]
 
     def sample(self, rng: np.random.Generator, sd: float) -> np.ndarray:
         """(H, W, 3) float32 noise with standard deviation ``sd``."""
-        width, height = self.size
-        x0, y0 = int(rng.integers(0, width + 1)), int(rng.integers(0, height + 1))
-        return self.field[y0 : y0 + height, x0 : x0 + width] * np.float32(sd)
+        return self.window(rng) * np.float32(sd)
 
 
 def camera_effects(rng: np.random.Generator, image: np.ndarray, noise: NoiseBank) -> np.ndarray:

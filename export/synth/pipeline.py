@@ -10,6 +10,7 @@ progress and merges each finished scene's records into its JSON files.
 from __future__ import annotations
 
 import contextlib
+import functools
 import multiprocessing as mp
 import signal
 import threading
@@ -32,6 +33,7 @@ from .objects import SynthObject, load_mesh
 from .primitives import PRIMITIVES, TEXTURED_PRIMITIVES
 from .renderer import Lighting, Renderer, RoomLighting
 from .scene import Placed, SceneConfig, sample_scene
+from .sensor import Sensor
 from .tabletop import TabletopAssets, TabletopConfig, restable, sample_tabletop
 from .textures import TextureBank
 from .writer import Layout
@@ -102,10 +104,12 @@ class ImageRenderer:
             self.renderer.add_mesh(name, make())
         images = load_backgrounds([Path(p) for p in job.backgrounds], job.size)
         self.backgrounds = BackgroundSource(images, job.size)
-        self.noise = NoiseBank(job.size, job.seed)
-        self.tabletop = (
-            self._tabletop_assets(images) if isinstance(job.scene, TabletopConfig) else None
-        )
+        if isinstance(job.scene, TabletopConfig):
+            self.tabletop = self._tabletop_assets(images)
+            self.camera = Sensor(job.size, job.seed)
+        else:
+            self.tabletop = None
+            self.camera = functools.partial(camera_effects, noise=NoiseBank(job.size, job.seed))
 
     def _tabletop_assets(self, photos: list[np.ndarray]) -> TabletopAssets:
         """Upload the textured primitives, distractor meshes and textures; their Restables."""
@@ -135,8 +139,9 @@ class ImageRenderer:
         return placed, light, self.backgrounds.sample(rng)
 
     def develop(self, rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
-        """The camera's effects on the composited (H, W, 3) uint8 RGB image."""
-        return camera_effects(rng, image, self.noise)
+        """The camera's effects on the composited (H, W, 3) uint8 RGB image: a Kinect-like
+        sensor for table-top scenes, colour jitter, blur and noise for floating ones."""
+        return self.camera(rng, image)
 
     def render(self, index: int) -> RenderedImage:
         """Image ``index`` with its masks and BOP record (not written)."""

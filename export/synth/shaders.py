@@ -158,7 +158,9 @@ void main() {
     if (layer >= 0) {
         vec2 uv = tex_transform * vec3(v_tex, 1.0);
         vec2 mirrored = 1.0 - abs(1.0 - mod(uv, 2.0));
-        albedo *= textureGrad(textures, vec3(mirrored, float(layer)), dFdx(uv), dFdy(uv)).rgb;
+        // Gradients shortened by 0.7: a mip level bias of -0.5, for camera-like sharpness.
+        vec2 dx = 0.7 * dFdx(uv), dy = 0.7 * dFdy(uv);
+        albedo *= textureGrad(textures, vec3(mirrored, float(layer)), dx, dy).rgb;
     }
     f_color = vec4(clamp(shade(albedo, v_cam, n), 0.0, 1.0), label / 255.0);
 }

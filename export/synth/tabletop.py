@@ -63,8 +63,8 @@ class TabletopConfig:
     all_objects_fraction: float = 0.2
     side_fraction: float = 0.15
     cluster_spread_mm: float = 50.0
-    distractors: tuple[int, int] = (3, 15)
-    near_distractor_fraction: float = 0.5
+    distractors: tuple[int, int] = (4, 20)
+    near_distractor_fraction: float = 0.6
     distance_mm: tuple[float, float] = (600.0, 1300.0)
     elevation_deg: tuple[float, float] = (10.0, 85.0)
     roll_sd_deg: float = 15.0
@@ -176,17 +176,22 @@ class _Thing:
 
 def _primitive(rng: np.random.Generator) -> tuple[str, np.ndarray, np.ndarray]:
     """A random distractor primitive: mesh key, per-axis scale (3,) mm and the rotation
-    (3, 3) it rests in (a fifth of the cylinders lie on their side)."""
+    (3, 3) it rests in (a fifth of the cylinders lie on their side). A quarter are
+    small clutter (15-60 mm)."""
+    small = rng.random() < 0.25
     roll = rng.random()
-    if roll < 0.4:  # cartons, books, sheets
+    if roll < 0.4:  # cartons, books, sheets; erasers, dice
         flat = rng.random() < 0.4
         height = rng.uniform(3, 40) if flat else rng.uniform(30, 220)
-        return "textured_box", np.array([*rng.uniform(60, 320, 2), height]), np.eye(3)
-    if roll < 0.85:  # cups, cans, bottles, rolls
+        size = np.array([*rng.uniform(60, 320, 2), height])
+        return "textured_box", size * (rng.uniform(0.1, 0.3) if small else 1.0), np.eye(3)
+    if roll < 0.85:  # cups, cans, bottles, rolls; pens, lids
         diameter, height = rng.uniform(35, 120), rng.uniform(40, 260)
+        if small:
+            diameter, height = diameter * rng.uniform(0.15, 0.5), height * rng.uniform(0.1, 0.6)
         R = _LYING if rng.random() < 0.2 else np.eye(3)
         return "textured_cylinder", np.array([diameter, diameter, height]), R
-    return "sphere", np.full(3, rng.uniform(40, 110)), np.eye(3)
+    return "sphere", np.full(3, rng.uniform(15, 50) if small else rng.uniform(40, 110)), np.eye(3)
 
 
 def _distractor(rng: np.random.Generator, assets: TabletopAssets) -> _Thing:
@@ -208,7 +213,7 @@ def _distractor_material(
     """Material and tint (3,): photo or pattern textures on boxes and cylinders, plain
     colours on balls, the meshes' own colours (sometimes tinted) on distractor meshes."""
     if key.startswith("textured_"):
-        return bank.surface(rng, (80.0, 600.0), photo_fraction=0.7, plain_fraction=0.15)
+        return bank.surface(rng, (60.0, 500.0), photo_fraction=0.7, plain_fraction=0.15)
     material = Material(specular=float(rng.uniform(0, 0.4)), shininess=float(rng.uniform(5, 60)))
     if key == "sphere":
         return material, rng.uniform(0.1, 1.0, 3)
@@ -258,7 +263,8 @@ def _table_region(rng: np.random.Generator, cluster: list[Footprint]) -> Footpri
     corners = np.vstack([f.corners() for f in cluster]) @ axes.T  # in the table's axes
     lo, hi = corners.min(axis=0) - 50.0, corners.max(axis=0) + 50.0
     half = 0.5 * np.maximum(rng.uniform(700, 2500, 2), hi - lo)
-    centre = rng.uniform(hi - half, lo + half)
+    low = hi - half  # equals lo + half when the cluster sets the size: rounding may flip them
+    centre = rng.uniform(np.minimum(low, lo + half), np.maximum(low, lo + half))
     return Footprint(centre @ axes, half, yaw)
 
 
@@ -326,7 +332,7 @@ def _plane(
 ) -> Placed:
     """A textured rectangle (table or wall) of size (2,) mm, posed by (R, t) in the table
     frame; it casts no shadow."""
-    material, tint = bank.surface(rng, (250.0, 1600.0), photo_fraction=0.55, plain_fraction=0.15)
+    material, tint = bank.surface(rng, (100.0, 800.0), photo_fraction=0.55, plain_fraction=0.15)
     R, t = R_wc @ R, R_wc @ t + t_wc
     item = DrawItem("plane", R, t, DISTRACTOR_LABEL, np.array([*size, 1.0]), tint, material, False)
     return Placed(item, t, 0.5 * float(np.linalg.norm(size)), None)
