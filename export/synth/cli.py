@@ -114,7 +114,8 @@ def _object_ids(text: str | None) -> list[int] | None:
     "--backgrounds",
     "backgrounds_dir",
     type=click.Path(path_type=Path),
-    help="Folder of background photos (default: procedural backgrounds).",
+    help="Folder of photos: the backgrounds, and in tabletop scenes also textures of the "
+    "table, walls and distractors (default: procedural backgrounds and textures).",
 )
 @click.option(
     "--scene",

@@ -2,14 +2,18 @@
 
 One pass draws a whole scene with a z-buffer into an RGBA8 target: RGB is the shaded
 colour, A the instance label (0 background, 1..254 object instances, 255 distractors,
-tables and walls), so one read-back gives the image and the visible masks. Scenes lit
-by ``Lighting`` use the flat program (vertex colours, one light); scenes lit by
-``RoomLighting`` first draw a shadow map from the main light, then use the room program
-(textures, several lights, soft shadows). The same pass ORs bit (label - 1)
-into a 32-bit coverage image for every fragment of labels 1..32, before the depth test,
-which gives each instance's full (unoccluded) silhouette inside the image for free. A
-second, colour-free pass draws one instance alone into a window of the image plane
-(which may reach outside the image) for instances that are cut by the image border.
+tables and walls), so one read-back gives the image and the visible masks. The same
+pass ORs bit (label - 1) into a 32-bit coverage image for every fragment of labels
+1..32, before the depth test, which gives each instance's full (unoccluded) silhouette
+inside the image for free. A second, colour-free pass draws one instance alone into a
+window of the image plane (which may reach outside the image) for instances that are
+cut by the image border.
+
+Scenes lit by ``Lighting`` are shaded by the flat program (vertex colours, one light).
+Scenes lit by ``RoomLighting`` first draw a variance shadow map from the main light,
+then are shaded by the room programs (textures, several lights, soft shadows; per
+vertex for dense meshes, per pixel for the rest). Labels and coverage do not depend on
+the lighting.
 """
 
 from __future__ import annotations
@@ -472,11 +476,10 @@ class Renderer:
         self.shadow_fbo.clear(1.0, 1.0, 0.0, 0.0, depth=1.0)
         self.ctx.enable(moderngl.DEPTH_TEST)
         self.moments["P"].write(_f4(clip.T))
+        self._set_culling(False)  # a clustered copy need not be closed: draw both sides
         for item in casters:
             self._set_pose(self.moments, item)
-            *_, moments, cull = self._vaos[item.key]
-            self._set_culling(cull)
-            moments.render()
+            self._vaos[item.key][3].render()
         self.shadow_map.build_mipmaps()
         to_unit = np.diag([0.5, 0.5, 0.5, 1.0])
         to_unit[:3, 3] = 0.5

@@ -102,7 +102,8 @@ class TabletopAssets:
     """What a table-top scene is drawn from (built once per render process).
 
     Attributes:
-        objects: the dataset's objects and, index for index, their Restables.
+        objects: the dataset's objects.
+        restables: their Restables, index for index.
         distractor_meshes: Restables of the extra distractor meshes.
         textures: texture layers and material sampling.
     """
