@@ -251,14 +251,17 @@ def export(
     for path in [fp32] + ([int8_path] if int8 else []):
         check_output(path, force)
     training = {
+        "config": config.name,
         "network": config.network,
         "size": config.size,
+        "backbone": config.backbone,
         "loss": config.loss.kind,
         "epochs_trained": state["epoch"] + 1,
-        "data": [s.root for s in config.data.train],
+        "data": [_data_name(s) for s in config.data.train],
         "checkpoint": Path(checkpoint).name,
         "weights": "raw" if raw_weights else "ema",
         "input_size": list(config.input_size),
+        "crop_size": None if config.crop_size is None else list(config.crop_size),
     }
     if input_size is not None:
         config = dataclasses.replace(config, input_size=input_size)
@@ -290,6 +293,16 @@ def export(
                 f"wrote {int8_path}  ({record['quantized_convs']} convs INT8, {kept} kept "
                 f"fp32)  INT8 vs fp32: {_fmt(int8_report)}"
             )
+
+
+def _data_name(source) -> str:
+    """A training source as its dataset's folder name, split and split file (no host paths)."""
+    name = Path(source.root).name
+    if source.split:
+        name += f"/{source.split}"
+    if source.split_file:
+        name += f" ({Path(source.split_file).name})"
+    return name
 
 
 def _write(write: Callable[..., T], *args: object) -> T:

@@ -178,3 +178,7 @@ def main(args: list[str] | None = None) -> None:
     except Bislim6dError as exc:
         click.echo(f"Error: {exc}", err=True)
         sys.exit(2)
+    except OSError as exc:  # e.g. stdout on a full disk (click itself ends a closed pipe)
+        where = f"{exc.filename}: " if exc.filename else ""
+        click.echo(f"Error: {where}{exc.strerror or exc}", err=True)
+        sys.exit(2)

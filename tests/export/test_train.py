@@ -120,6 +120,8 @@ def test_export_at_another_input_size_runs_at_that_size(cube_root, tmp_path) -> 
     _, spec = load_model(out)
     assert spec.input_size == (192, 256)
     assert spec.training["input_size"] == [160, 160]
+    assert spec.training["data"] == [root.name], "data named by folder, no build paths"
+    assert spec.training["backbone"] == "cspdarknet"
     image = read_image(root / "train" / "000000" / "rgb" / "000000.png")
     PoseEstimator(out, camera=K, conf=0.0)(image)  # runs at 192x256 without a shape error
     result = CliRunner().invoke(export, [checkpoint, "--out", str(out), "--input-size", "200x256"])
