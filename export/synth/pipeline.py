@@ -15,6 +15,9 @@ import multiprocessing as mp
 import signal
 import threading
 from collections import Counter
+from collections.abc import Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -189,11 +192,11 @@ def _init_worker(job: SynthJob, objects: list[SynthObject]) -> None:
         _INIT_ERROR = Bislim6dError(f"a render worker could not start: {type(exc).__name__}: {exc}")
 
 
-def _work(index: int) -> int:
+def _work(indices: list[int]) -> list[int]:
     if _INIT_ERROR is not None:
         raise _INIT_ERROR
     assert _WORKER is not None
-    return _WORKER.write(index)
+    return [_WORKER.write(i) for i in indices]
 
 
 def render_dataset(
@@ -244,9 +247,37 @@ def _run(job: SynthJob, objects: list[SynthObject], indices: list[int], workers:
         finally:
             worker.renderer.release()
         return
-    ctx = mp.get_context("spawn")  # a fresh process per worker: no GL state crosses a fork
-    with _terminate_exits(), ctx.Pool(workers, _init_worker, (job, objects)) as pool:
-        yield from pool.imap_unordered(_work, indices, chunksize=4)
+    # A fresh process per worker (no GL state crosses a fork). An executor, not a Pool: a
+    # worker that dies (a crash in the GL driver, the OOM killer) breaks it, where a Pool
+    # would wait forever for the lost task.
+    pool = ProcessPoolExecutor(workers, mp.get_context("spawn"), _init_worker, (job, objects))
+    with _terminate_exits():
+        try:
+            yield from _finished(pool, indices, queued=2 * workers)
+        except BrokenProcessPool:
+            raise Bislim6dError(
+                "a render worker died (a crash in the GL driver, or out of memory); the "
+                "images finished so far are kept: rerun the same command to resume "
+                "(--workers 1 shows the crash)"
+            ) from None
+        finally:
+            pool.shutdown(cancel_futures=True)
+
+
+def _finished(
+    pool: ProcessPoolExecutor, indices: list[int], queued: int, chunk: int = 4
+) -> Iterator[int]:
+    """Indices as their images are written, in chunks of ``chunk``, ``queued`` at a time."""
+    chunks = iter([indices[i : i + chunk] for i in range(0, len(indices), chunk)])
+    running = set()
+    while True:
+        while len(running) < queued and (part := next(chunks, None)):
+            running.add(pool.submit(_work, part))
+        if not running:
+            return
+        done, running = wait(running, return_when=FIRST_COMPLETED)
+        for future in done:
+            yield from future.result()
 
 
 @contextlib.contextmanager

@@ -508,6 +508,8 @@ class Renderer:
 
         x0, y0, w, h = window
         w, h = min(w, self.max_window[0]), min(h, self.max_window[1])
+        if w <= 0 or h <= 0:  # a window wholly off the canvas (GL would read out of bounds)
+            return np.zeros((max(h, 0), max(w, 0)), bool)
         self.sil_fbo.use()
         self.ctx.viewport = (0, 0, w, h)
         self.sil_fbo.clear(0.0, viewport=(0, 0, w, h))

@@ -3,6 +3,7 @@ pool that restarts failing workers forever."""
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -43,3 +44,16 @@ def test_a_worker_that_cannot_start_ends_the_run(monkeypatch) -> None:
         cv2.setNumThreads(threads)
     with pytest.raises(Bislim6dError, match="render worker could not start: ImportError"):
         pipeline._work(0)
+
+
+class _DiesWhenUnpickled:
+    """Pickles in the parent; unpickling it (in a worker, at its start) ends that process."""
+
+    def __reduce__(self):
+        return os._exit, (3,)
+
+
+def test_a_worker_that_dies_ends_the_run_instead_of_hanging() -> None:
+    """A worker killed by a native crash must not leave the parent waiting for its task."""
+    with pytest.raises(Bislim6dError, match="render worker died.*rerun the same command"):
+        list(pipeline._run(None, [_DiesWhenUnpickled()], [0, 1, 2], workers=2))

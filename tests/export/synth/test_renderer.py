@@ -115,3 +115,13 @@ def test_back_face_culling_changes_no_pixel(renderer) -> None:
         plain = renderer.render(K_TEST, [item], LIGHT)
         for a, b in zip(culled, plain, strict=True):
             assert np.array_equal(a, b)
+
+
+def test_an_instance_wholly_off_the_canvas_has_empty_masks(renderer) -> None:
+    """Its silhouette window is clamped to nothing (a GL read of it used to crash)."""
+    far_left = tilted((-3000.0, 0.0, 500.0))
+    _, labels, coverage = renderer.render(K_TEST, [far_left], LIGHT)
+    assert renderer.render_silhouette(K_TEST, far_left, (-320, 0, -5, 40)).shape == (40, 0)
+    (masks,) = instance_masks(renderer, K_TEST, [placed(far_left)], labels, coverage, CORNERS)
+    assert masks.info["px_count_all"] == masks.info["px_count_visib"] == 0
+    assert not masks.full.any()
