@@ -9,6 +9,9 @@
 # --backgrounds ../shared/data/backgrounds --scene tabletop) and the 50 real LM-O
 # train_blocks images; val_blocks (whole blocks of the sequence apart from the training
 # ones) is never trained on.
+# Scored once (benchmarks/results/accuracy_levers.md): 14.2% 2D / 5.1% ADD(-S) fp32 on
+# val_blocks after 75 CPU minutes; not shipped (the shipped file: 33.0 / 19.1 on unseen
+# frames).
 name: lmo_lite0_n
 network: bislim
 size: n
