@@ -130,15 +130,20 @@ def remove_stale(folder: Path) -> int:
         How many files were removed.
     """
     owned = _owned_files(folder)
-    for path in owned:
-        try:
-            path.unlink()
-        except OSError as exc:
-            raise write_error(path, exc) from None
+    remove_files(owned)
     for parent, _, _ in sorted(os.walk(folder / JSON_FOLDER), reverse=True):
         with contextlib.suppress(OSError):  # not empty: holds files this run does not own
             os.rmdir(parent)
     return len(owned)
+
+
+def remove_files(paths: list[Path]) -> None:
+    """Unlink each path; the first that cannot be removed is an OutputWriteError naming it."""
+    for path in paths:
+        try:
+            path.unlink()
+        except OSError as exc:
+            raise write_error(path, exc) from None
 
 
 def _name_max(folder: Path) -> int:

@@ -12,7 +12,7 @@ from ..errors import ImageReadError
 from ..image import read_image
 from ..keypoints import project
 from ..labels import Label, write_labels
-from ..outputs import prepare_output_dir, refuse_overlap
+from ..outputs import prepare_output_dir, refuse_overlap, remove_files
 from ..results import write_text_atomic
 from ..signals import StopRequest, stop_on_signals
 from .console import MAX_PIXELS_OPTION, count, list_problems, progress
@@ -35,6 +35,8 @@ def labels(bop_dir, out, split, split_file, exist_ok, max_pixels) -> None:
     dataset = BopDataset(bop_dir, split, split_file)
     refuse_overlap(out, bop_dir, inside_ok=True)
     out_dir = prepare_output_dir(out, exist_ok)
+    if exist_ok:
+        _remove_earlier_labels(out_dir)
     obj_ids = sorted(dataset.objects)
     write_text_atomic(out_dir / "classes.txt", "".join(f"{o}\n" for o in obj_ids))
     labelling = _Labelling(dataset, obj_ids, max_pixels)
@@ -47,6 +49,22 @@ def labels(bop_dir, out, split, split_file, exist_ok, max_pixels) -> None:
         list_problems("Failed", labelling.failures)
     if labelling.failures:
         raise SystemExit(1)
+
+
+LABEL_FILES = "/".join(["[0-9]" * 6, "[0-9]" * 6 + ".txt"])  # SCENE/IMAGE.txt, as written
+
+
+def _remove_earlier_labels(out_dir: Path) -> None:
+    """Remove the label files an earlier run left in ``out_dir`` (the SCENE/IMAGE.txt layout
+    this run writes): one of a frame this run does not label would pass for its label."""
+    earlier = [p for p in out_dir.glob(LABEL_FILES) if p.is_file() or p.is_symlink()]
+    remove_files(earlier)
+    if earlier:
+        click.echo(
+            f"--exist-ok: removed {count(len(earlier), 'label file')} of an earlier run from "
+            f"{shown(out_dir)}; its other files are kept",
+            err=True,
+        )
 
 
 class _Labelling:

@@ -198,3 +198,21 @@ def test_labels_and_show_on_a_bop_dataset(tmp_path):
     assert result.exit_code == 0, result.output
     drawn = cv2.imread(str(tmp_path / "show" / "000001_000000.jpg"))
     assert drawn.shape == (240, 320, 3) and drawn.mean() > 10  # mask overlay and boxes drawn
+
+
+def test_labels_exist_ok_removes_an_earlier_runs_label_files_only(tmp_path):
+    spec = make_spec(2)
+    image = np.zeros((240, 320, 3), np.uint8)
+    root = write_bop_dataset(tmp_path / "bop", spec, [(image, K, [(0, R, T)])])
+    out = tmp_path / "labels"
+    (out / "000007").mkdir(parents=True)
+    stale = out / "000007" / "000003.txt"  # a frame of another dataset's earlier run
+    stale.write_text("0 0.5 0.5\n")
+    notes = out / "notes.txt"
+    notes.write_text("mine")
+    assert run("labels", root, out).exit_code != 0  # not empty, no --exist-ok
+    result = run("labels", root, out, "--exist-ok")
+    assert result.exit_code == 0, result.output
+    assert "removed 1 label file of an earlier run" in result.output
+    assert not stale.exists() and notes.read_text() == "mine"
+    assert (out / "000001" / "000000.txt").is_file()
