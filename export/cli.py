@@ -10,7 +10,7 @@ import dataclasses
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import click
 import numpy as np
@@ -18,6 +18,9 @@ from tqdm import tqdm
 
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.errors import Bislim6dError
+
+if TYPE_CHECKING:
+    from .data import DataSource
 
 #: The augmentation preview that ``train --preview`` writes into the run folder; it does
 #: not make the folder a run, so that ``train CONFIG`` can follow it.
@@ -295,7 +298,7 @@ def export(
             )
 
 
-def _data_name(source) -> str:
+def _data_name(source: DataSource) -> str:
     """A training source as its dataset's folder name, split and split file (no host paths)."""
     name = Path(source.root).name
     if source.split:

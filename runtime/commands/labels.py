@@ -51,13 +51,13 @@ def labels(bop_dir, out, split, split_file, exist_ok, max_pixels) -> None:
         raise SystemExit(1)
 
 
-LABEL_FILES = "/".join(["[0-9]" * 6, "[0-9]" * 6 + ".txt"])  # SCENE/IMAGE.txt, as written
+_LABEL_FILES = "/".join(["[0-9]" * 6, "[0-9]" * 6 + ".txt"])  # SCENE/IMAGE.txt, as written
 
 
 def _remove_earlier_labels(out_dir: Path) -> None:
     """Remove the label files an earlier run left in ``out_dir`` (the SCENE/IMAGE.txt layout
     this run writes): one of a frame this run does not label would pass for its label."""
-    earlier = [p for p in out_dir.glob(LABEL_FILES) if p.is_file() or p.is_symlink()]
+    earlier = [p for p in out_dir.glob(_LABEL_FILES) if p.is_file() or p.is_symlink()]
     remove_files(earlier)
     if earlier:
         click.echo(

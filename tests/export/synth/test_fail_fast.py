@@ -43,7 +43,7 @@ def test_a_worker_that_cannot_start_ends_the_run(monkeypatch) -> None:
     finally:
         cv2.setNumThreads(threads)
     with pytest.raises(Bislim6dError, match="render worker could not start: ImportError"):
-        pipeline._work(0)
+        pipeline._work([0])
 
 
 class _DiesWhenUnpickled:
