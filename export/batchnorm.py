@@ -49,8 +49,7 @@ def reestimate_checkpoint_batchnorm(state: dict, batch_count: int) -> dict:
     """
     config = checkpoint_config(state)
     model = model_from_checkpoint(state)
-    samples = batch_count * config.schedule.batch_size
-    loader = training_loader(training_dataset(config), config, 0, samples)
+    loader = training_loader(training_dataset(config), config, batch_count)
     images = (batch[0] for batch in loader)  # batch_count batches: drop_last, exact samples
     reestimate_batchnorm(model, tqdm(images, total=batch_count, desc="BatchNorm statistics"))
     weights = model.state_dict()

@@ -21,6 +21,7 @@ from bislim6d.runtime.errors import Bislim6dError
 
 if TYPE_CHECKING:
     from .data import DataSource
+    from .train import Trainer
 
 #: The augmentation preview that ``train --preview`` writes into the run folder; it does
 #: not make the folder a run, so that ``train CONFIG`` can follow it.
@@ -55,10 +56,15 @@ def check_output(path: Path, force: bool) -> None:
         raise CommandError(f"{path}: cannot write there ({exc.strerror or exc})") from None
 
 
-def _run_dir(out: str | None, config_out: str, name: str, resume: bool) -> Path:
+def _run_dir(out: str | None, config_out: str, name: str, resume: bool, check: bool) -> Path:
     """runs/train/NAME; a new run never reuses a folder holding files (an augmentation
-    preview aside), --resume requires a last.pt there; the folder must be writable."""
+    preview aside), --resume requires a last.pt there; the folder must be writable.
+
+    ``check``: whether to check (process 0 of a torchrun run checks for all of them).
+    """
     run_dir = Path(out) if out else Path(config_out) / name
+    if not check:
+        return run_dir
     if run_dir.exists() and not run_dir.is_dir():
         raise CommandError(f"{run_dir} is a file, not a run folder")
     if resume and not (run_dir / "last.pt").is_file():
@@ -107,36 +113,60 @@ def train(
     max_steps: int | None,
     preview: int | None,
 ) -> None:
-    """Train a model from a YAML/TOML CONFIG (see configs/)."""
+    """Train a model from a YAML/TOML CONFIG (see configs/).
+
+    Under ``torchrun --nproc_per_node N`` the N processes train one model together
+    (DistributedDataParallel); process 0 logs and writes the run folder.
+    """
     from .config import load_config
+    from .distributed import Cluster, stop_process_group
     from .train import Trainer
     from .validate import make_validator
 
     try:
         cfg = load_config(config, overrides)
+        cluster = Cluster.from_env()
     except INPUT_ERRORS as exc:
         raise CommandError(str(exc)) from None
     if preview:
         folder = Path(out) if out else Path(cfg.out) / cfg.name
-        check_output(folder / PREVIEW_FILE, force=True)
-        _write_preview(cfg, folder / PREVIEW_FILE, preview)
+        if cluster.is_main:
+            check_output(folder / PREVIEW_FILE, force=True)
+            _write_preview(cfg, folder / PREVIEW_FILE, preview)
         return
-    run_dir = _run_dir(out, cfg.out, cfg.name, resume)
-    validator = None if no_val or cfg.data.val is None else make_validator(run_dir)
+    run_dir = _run_dir(out, cfg.out, cfg.name, resume, check=cluster.is_main)
+    validator = None
+    if cluster.is_main and not no_val and cfg.data.val is not None:
+        validator = make_validator(run_dir)
     try:
-        trainer = Trainer(cfg, run_dir, validator, resume=resume)
+        trainer = Trainer(cfg, run_dir, validator, resume=resume, cluster=cluster)
     except INPUT_ERRORS as exc:
         raise CommandError(str(exc)) from None
-    click.echo(
-        f"training {cfg.network}-{cfg.size} at {cfg.input_size} on {len(trainer.dataset)} "
-        f"frames, {trainer.steps_per_epoch} steps/epoch, into {run_dir}"
-    )
-    trainer.run(max_steps)
+    try:
+        _announce(trainer, run_dir)
+        trainer.run(max_steps)
+    finally:
+        stop_process_group()
+    if not cluster.is_main:
+        return
     from .plots import plot_history
 
     plot_history(trainer.history, run_dir / "curves.png")
     saved = [str(run_dir / name) for name in ("last.pt", "best.pt") if (run_dir / name).is_file()]
     click.echo(f"done: {', '.join(saved) or 'no checkpoint saved'}")
+
+
+def _announce(trainer: Trainer, run_dir: Path) -> None:
+    """One line on what is being trained, from process 0."""
+    cfg, cluster = trainer.config, trainer.cluster
+    if not cluster.is_main:
+        return
+    processes = f" x {cluster.world_size} processes" if cluster.distributed else ""
+    click.echo(
+        f"training {cfg.network}-{cfg.size} at {cfg.input_size} on {len(trainer.dataset)} "
+        f"frames, {trainer.steps_per_epoch} steps/epoch of {cfg.schedule.batch_size} "
+        f"frames{processes}, into {run_dir}"
+    )
 
 
 def _write_preview(cfg, path: Path, count: int) -> None:
@@ -259,7 +289,7 @@ def export(
         "size": config.size,
         "backbone": config.backbone,
         "loss": config.loss.kind,
-        "epochs_trained": state["epoch"] + 1,
+        "epochs_trained": state["epoch"] + (0 if state.get("epoch_step") else 1),
         "data": [_data_name(s) for s in config.data.train],
         "checkpoint": Path(checkpoint).name,
         "weights": "raw" if raw_weights else "ema",

@@ -58,8 +58,10 @@ class ScheduleConfig:
     freeze_blocks: int = 0
     #: epoch from which the frozen blocks train too (None: frozen for the whole run)
     unfreeze_epoch: int | None = None
-    #: mixed precision: auto (bf16 on CUDA and on CPUs with AMX), bf16, off
+    #: mixed precision: auto (bf16 on CUDA and on CPUs with AMX), bf16, fp16 (CUDA), off
     amp: str = "auto"
+    #: under torchrun on GPUs: BatchNorm statistics over all processes' batches
+    sync_bn: bool = False
 
 
 @dataclass
@@ -204,7 +206,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "schedule.device": (_is_device, "auto, cpu, cuda or cuda:N"),
     "schedule.freeze_blocks": (lambda v: v >= -1, ">= -1 (-1: the whole backbone)"),
     "schedule.unfreeze_epoch": (_is_epoch_or_none, "null or >= 0"),
-    "schedule.amp": (lambda v: v in ("auto", "bf16", "off"), "auto, bf16 or off"),
+    "schedule.amp": (lambda v: v in ("auto", "bf16", "fp16", "off"), "auto, bf16, fp16 or off"),
 }
 
 

@@ -118,14 +118,19 @@ class PoseDataset(Dataset):
         return torch.as_tensor(shares[self.source_of], dtype=torch.double)
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+        """Frame ``index`` as augmented in epoch ``self.epoch`` (see ``sample``)."""
+        return self.sample(index, self.epoch)
+
+    def sample(self, index: int, epoch: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
         """-> image (3, H, W) float32 RGB in [0, 1], keypoints (M, 9, 2) px, classes (M,).
 
-        (H, W) is the input size, or the crop size for augmented samples when cropping.
+        The augmentation is drawn from the stream (seed, epoch, index). (H, W) is the
+        input size, or the crop size for augmented samples when cropping.
         """
         frame = self.frames[index]
         rng = None
         if self.augment is not None:
-            rng = np.random.default_rng([self.seed, self.epoch, index])
+            rng = np.random.default_rng([self.seed, epoch, index])
         image = read_image(frame.rgb_path)
         warp = sample_warp(rng, frame.K, image.shape[:2], self.input_size, self.augment)
         keypoints, classes = self._targets(frame, warp.rotation, warp.K)
@@ -162,6 +167,24 @@ class PoseDataset(Dataset):
             paste_occluders(image, boxes, self.photos, rng, cfg)
         augment_hsv(image, rng, cfg.hsv)
         return blur_and_noise(image, rng, cfg)
+
+
+class EpochSamples(Dataset):
+    """A PoseDataset indexed by (epoch, frame index) keys.
+
+    The epoch travels with each key, so worker processes that live across epochs
+    (persistent workers) draw each epoch's augmentation without shared state.
+    """
+
+    def __init__(self, dataset: PoseDataset) -> None:
+        self.dataset = dataset
+
+    def __len__(self) -> int:
+        return len(self.dataset)
+
+    def __getitem__(self, key: tuple[int, int]) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+        epoch, index = key
+        return self.dataset.sample(index, epoch)
 
 
 def collate(batch: list) -> tuple[torch.Tensor, list[np.ndarray], list[np.ndarray]]:

@@ -1,8 +1,12 @@
-"""Training loop: warm-up + cosine schedule, EMA, clipping, per-epoch checkpoints, resume.
+"""Training loop: warm-up + cosine schedule, EMA, clipping, per-epoch checkpoints, resume,
+one process or several (torchrun, DistributedDataParallel).
 
 Reproducibility: the frames of epoch e are drawn by a sampler seeded with (seed, e) and
-sample i of epoch e is augmented from the stream (seed, e, i), so a run resumed from the
-checkpoint of epoch e continues exactly as the uninterrupted run would.
+frame i in epoch e is augmented from the stream (seed, e, i), so a run resumed from a
+checkpoint (at the end of an epoch or after ``max_steps`` within one) continues exactly
+as the uninterrupted run would. Under torchrun each process takes its slice of every
+epoch's draw (distributed.EpochSampler); gradients are averaged across processes, and
+process 0 alone keeps the EMA, validates, logs and writes the run folder.
 """
 
 from __future__ import annotations
@@ -18,13 +22,15 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from torch.utils.data import DataLoader, WeightedRandomSampler
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import TrainConfig
-from .data import PoseDataset, collate, load_photos
+from .data import EpochSamples, PoseDataset, collate, load_photos
 from .decode import predictor_grid
+from .distributed import Cluster, EpochSampler, start_process_group, sum_over_ranks
 from .loss import PoseLoss
 from .nn.model import PoseNet
 from .onnx_import import load_onnx_weights, recalibrate_batchnorm
@@ -93,23 +99,33 @@ def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
 
     ``auto`` takes bf16 where the hardware runs it fast (CUDA with bf16, CPUs with AMX);
     elsewhere (e.g. AVX2-only CPUs, where bf16 convolutions are emulated and several
-    times slower) it stays in fp32.
+    times slower) it stays in fp32. ``fp16`` (CUDA only) trains with a gradient scaler.
     """
     if amp == "off":
         return None
     if amp == "bf16":
         return torch.bfloat16
+    if amp == "fp16":
+        if device.type != "cuda":
+            raise ValueError("schedule.amp=fp16 needs a CUDA device (on CPUs use bf16 or off)")
+        return torch.float16
     if amp != "auto":
-        raise ValueError(f"schedule.amp must be auto, bf16 or off, not {amp!r}")
+        raise ValueError(f"schedule.amp must be auto, bf16, fp16 or off, not {amp!r}")
     if device.type == "cuda":
         return torch.bfloat16 if torch.cuda.is_bf16_supported() else None
     return torch.bfloat16 if cpu_has_amx() else None
 
 
-def _device(name: str) -> torch.device:
+def _device(name: str, cluster: Cluster) -> torch.device:
+    """The training device; each process of a multi-GPU run takes GPU ``local_rank``."""
     if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(name)
+        name = "cuda" if torch.cuda.is_available() else "cpu"
+    device = torch.device(name)
+    if device.type == "cuda" and cluster.distributed:
+        device = torch.device("cuda", cluster.local_rank)
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    return device
 
 
 def _optimizer(model: PoseNet, config: TrainConfig) -> torch.optim.Optimizer:
@@ -143,24 +159,30 @@ def training_dataset(config: TrainConfig) -> PoseDataset:
 
 
 def training_loader(
-    dataset: PoseDataset, config: TrainConfig, epoch: int, samples: int
+    dataset: PoseDataset,
+    config: TrainConfig,
+    steps: int,
+    cluster: Cluster | None = None,
+    pin_memory: bool = False,
 ) -> DataLoader:
-    """Batches of epoch ``epoch``: ``samples`` frames drawn by the source weights, seeded.
+    """``steps`` batches per epoch of this process's frames, drawn by the source weights.
 
-    Sets ``dataset.epoch`` so that its augmentation draws are those of that epoch.
+    ``loader.sampler.set_epoch(e)`` picks the epoch (0 at first); the workers
+    (``schedule.workers``) persist across epochs. ``pin_memory`` for CUDA training.
     """
     s = config.schedule
-    dataset.epoch = epoch
-    generator = torch.Generator().manual_seed(s.seed * 100_003 + epoch)
-    sampler = WeightedRandomSampler(dataset.mixing_weights(), samples, generator=generator)
+    sampler = EpochSampler(
+        dataset.mixing_weights(), steps, s.batch_size, cluster or Cluster(), s.seed
+    )
     return DataLoader(
-        dataset,
+        EpochSamples(dataset),
         s.batch_size,
         sampler=sampler,
         num_workers=s.workers,
         collate_fn=collate,
         drop_last=True,
-        persistent_workers=False,
+        pin_memory=pin_memory,
+        persistent_workers=s.workers > 0,
     )
 
 
@@ -170,8 +192,10 @@ class Trainer:
     Args:
         config: the training configuration.
         out_dir: run folder (checkpoints last.pt / best.pt, log.csv, plots).
-        validator: optional validation hook, run every ``val_every`` epochs.
-        resume: continue from ``out_dir/last.pt``.
+        validator: optional validation hook, run every ``val_every`` epochs (process 0).
+        resume: continue from ``out_dir/last.pt`` (every process reads it).
+        cluster: this process among the training processes (default: from torchrun's
+            environment, one process without it).
     """
 
     def __init__(
@@ -180,53 +204,97 @@ class Trainer:
         out_dir: Path,
         validator: Validator | None = None,
         resume: bool = False,
+        cluster: Cluster | None = None,
     ) -> None:
         self.config, self.out_dir, self.validator = config, Path(out_dir), validator
+        self.cluster = cluster or Cluster.from_env()
         s = config.schedule
-        torch.set_num_threads(s.threads or os.cpu_count() or 1)
+        cores = max(1, (os.cpu_count() or 1) // self.cluster.local_world_size)
+        torch.set_num_threads(s.threads or cores)
         torch.manual_seed(s.seed)
-        self.device = _device(s.device)
+        self.device = _device(s.device, self.cluster)
+        if s.sync_bn and self.cluster.distributed and self.device.type != "cuda":
+            raise ValueError("schedule.sync_bn needs CUDA (torch's SyncBatchNorm runs on GPUs)")
+        start_process_group(self.cluster, self.device)
         self.model = PoseNet(config.network_config()).to(self.device)
         self.dataset = training_dataset(config)
         self.grid = predictor_grid(
             config.train_size, self.model.strides, self.model.head.num_anchors, config.anchors
         )
         self.loss = PoseLoss(config.loss, self.grid, config.input_size)
-        self.steps_per_epoch = max(1, s.epoch_size // s.batch_size)
+        self.steps_per_epoch = max(1, s.epoch_size // (s.batch_size * self.cluster.world_size))
+        self.loader = training_loader(
+            self.dataset,
+            config,
+            self.steps_per_epoch,
+            self.cluster,
+            pin_memory=self.device.type == "cuda",
+        )
         self.amp_dtype = autocast_dtype(s.amp, self.device)
+        self.scaler = torch.amp.GradScaler(
+            self.device.type, enabled=self.amp_dtype == torch.float16
+        )
         if config.init and not resume:
             self._initialise(config.init)
         elif config.pretrained and not resume and hasattr(self.model.backbone, "body"):
             self.model.backbone.body.load_imagenet()
-        self.ema = ModelEMA(self.model, s.ema_decay)
+        if s.sync_bn and self.cluster.distributed:
+            self.model = torch.nn.SyncBatchNorm.convert_sync_batchnorm(self.model)
+        self.ema = ModelEMA(self.model, s.ema_decay) if self.cluster.is_main else None
         self.optimizer = _optimizer(self.model, config)
         self.epoch, self.best_score, self.history = 0, -math.inf, []
+        #: where an interrupted epoch resumes: its steps done and their loss sums
+        self.epoch_step, self.epoch_sums = 0, {}
+        self._ddp: DistributedDataParallel | None = None
+        self._ddp_trainable: tuple[bool, ...] = ()
         if resume:
             self._restore(load_checkpoint(self.out_dir / "last.pt"))
 
     def _initialise(self, path: str, batches: int = 4) -> None:
         """Start from an exported model's weights, BatchNorms fitted to ``batches`` batches."""
         load_onnx_weights(self.model, path)
-        images = torch.cat([b[0] for b in itertools.islice(self._loader(0), batches)])
+        self.loader.sampler.set_epoch(0)
+        images = torch.cat([b[0] for b in itertools.islice(self.loader, batches)])
         recalibrate_batchnorm(self.model, images.to(self.device))
 
     def _restore(self, state: dict) -> None:
+        saved_world = state.get("world_size", 1)
+        if saved_world != self.cluster.world_size:
+            raise ValueError(
+                f"{self.out_dir / 'last.pt'} was trained by {saved_world} process(es): "
+                f"resume it with as many (torchrun --nproc_per_node ...), not "
+                f"{self.cluster.world_size}"
+            )
         self.model.load_state_dict(state["model"])
-        self.ema.model.load_state_dict(state["ema"])
-        self.ema.updates = state["ema_updates"]
+        if self.ema is not None:
+            self.ema.model.load_state_dict(state["ema"])
+            self.ema.updates = state["ema_updates"]
         self.optimizer.load_state_dict(state["optimizer"])
-        self.epoch = state["epoch"] + 1
+        if "scaler" in state:
+            self.scaler.load_state_dict(state["scaler"])
         self.best_score = state["best_score"]
         self.history = state["history"]
+        self.epoch_step = state.get("epoch_step", 0)
+        self.epoch_sums = state.get("epoch_sums", {}) if self.cluster.is_main else {}
+        self.epoch = state["epoch"] + (0 if self.epoch_step else 1)
 
-    def _loader(self, epoch: int) -> DataLoader:
-        s = self.config.schedule
-        return training_loader(
-            self.dataset, self.config, epoch, self.steps_per_epoch * s.batch_size
-        )
+    def _network(self) -> torch.nn.Module:
+        """The model as this step runs it: across processes, wrapped in DDP.
+
+        DDP averages the gradients of the parameters that were trainable when it was
+        made, so it is made again when that set changes (a backbone unfreezing).
+        """
+        if not self.cluster.distributed:
+            return self.model
+        trainable = tuple(p.requires_grad for p in self.model.parameters())
+        if self._ddp is None or trainable != self._ddp_trainable:
+            device_ids = [self.device.index] if self.device.type == "cuda" else None
+            self._ddp = DistributedDataParallel(self.model, device_ids=device_ids)
+            self._ddp_trainable = trainable
+        return self._ddp
 
     def train_step(self, images: torch.Tensor, keypoints: list, classes: list, step: int) -> dict:
-        """One optimiser step; returns the loss terms (floats)."""
+        """One optimiser step; returns this process's loss terms (floats)."""
         for group in self.optimizer.param_groups:
             group["lr"] = learning_rate(self.config, step, self.steps_per_epoch)
         targets = assign_targets(
@@ -239,16 +307,20 @@ class Trainer:
         )
         self.model.train()
         self._hold_frozen()
+        network = self._network()
         with torch.autocast(
             self.device.type, self.amp_dtype or torch.float32, enabled=self.amp_dtype is not None
         ):
-            raw = self.model(images.to(self.device, non_blocking=True))
+            raw = network(images.to(self.device, non_blocking=True))
         total, terms = self.loss(raw.float(), targets, self.epoch)
         self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
+        self.scaler.scale(total).backward()
+        self.scaler.unscale_(self.optimizer)
         torch.nn.utils.clip_grad_norm_(self.model.parameters(), self.config.schedule.grad_clip)
-        self.optimizer.step()
-        self.ema.update(self.model)
+        self.scaler.step(self.optimizer)
+        self.scaler.update()
+        if self.ema is not None:
+            self.ema.update(self.model)
         return {"loss": float(total.detach()), **terms, "positives": len(targets)}
 
     def frozen_modules(self) -> list[torch.nn.Module]:
@@ -270,19 +342,22 @@ class Trainer:
             module.eval()
 
     def run(self, max_steps: int | None = None) -> list[dict]:
-        """Train; stop after ``max_steps`` optimiser steps in this call if given."""
+        """Train; stop after ``max_steps`` optimiser steps in this call if given (and save)."""
         steps_done = 0
         while self.epoch < self.config.schedule.epochs:
-            sums: dict[str, float] = {}
             start, cpu_start = time.time(), cpu_seconds()
+            first, sums = self.epoch_step, dict(self.epoch_sums)
+            self.loader.sampler.set_epoch(self.epoch, first)
             bar = tqdm(
-                self._loader(self.epoch),
+                self.loader,
                 total=self.steps_per_epoch,
+                initial=first,
                 desc=f"epoch {self.epoch}",
                 dynamic_ncols=True,
                 leave=False,
+                disable=not self.cluster.is_main,
             )
-            for i, (images, keypoints, classes) in enumerate(bar):
+            for i, (images, keypoints, classes) in enumerate(bar, start=first):
                 terms = self.train_step(
                     images, keypoints, classes, self.epoch * self.steps_per_epoch + i
                 )
@@ -294,27 +369,38 @@ class Trainer:
                 steps_done += 1
                 if max_steps is not None and steps_done >= max_steps:
                     bar.close()
+                    # the sums of all processes so far; process 0 carries them on resume
+                    self.epoch_step = i + 1
+                    self.epoch_sums = sum_over_ranks(sums, self.device)
                     self._save({})  # the weights so far (an unfinished epoch, not validated)
                     return self.history
             bar.close()
-            record = {
-                "epoch": self.epoch,
-                "seconds": time.time() - start,
-                "cpu_seconds": cpu_seconds() - cpu_start,
-                "lr": self.optimizer.param_groups[0]["lr"],
-                **{k: v / self.steps_per_epoch for k, v in sums.items()},
-            }
-            record.update(self._validate())
-            self.history.append(record)
-            self._save(record)
-            tqdm.write(
-                " ".join(
-                    f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                    for k, v in record.items()
-                )
-            )
+            self.epoch_step, self.epoch_sums = 0, {}
+            self._end_epoch(sums, time.time() - start, cpu_seconds() - cpu_start)
             self.epoch += 1
         return self.history
+
+    def _end_epoch(self, sums: dict[str, float], seconds: float, cpu: float) -> None:
+        """Log the epoch's mean loss terms over all steps and processes, validate, save."""
+        totals = sum_over_ranks({**sums, "cpu_seconds": cpu}, self.device)
+        steps = self.steps_per_epoch * self.cluster.world_size
+        record = {
+            "epoch": self.epoch,
+            "seconds": seconds,
+            "cpu_seconds": totals.pop("cpu_seconds"),
+            "lr": self.optimizer.param_groups[0]["lr"],
+            **{k: v / steps for k, v in totals.items()},
+        }
+        if not self.cluster.is_main:
+            return
+        record.update(self._validate())
+        self.history.append(record)
+        self._save(record)
+        tqdm.write(
+            " ".join(
+                f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in record.items()
+            )
+        )
 
     def _validate(self) -> dict[str, float]:
         s = self.config.schedule
@@ -324,13 +410,20 @@ class Trainer:
         return self.validator(self.ema.model, self.config, self.epoch)
 
     def _save(self, record: dict) -> None:
+        """Write last.pt (and best.pt) from process 0; the others write nothing."""
+        if not self.cluster.is_main:
+            return
         state = {
             "config": self.config.to_dict(),
+            "world_size": self.cluster.world_size,
             "model": self.model.state_dict(),
             "ema": self.ema.model.state_dict(),
             "ema_updates": self.ema.updates,
             "optimizer": self.optimizer.state_dict(),
+            "scaler": self.scaler.state_dict(),
             "epoch": self.epoch,
+            "epoch_step": self.epoch_step,
+            "epoch_sums": self.epoch_sums,
             "best_score": self.best_score,
             "history": self.history,
         }

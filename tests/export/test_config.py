@@ -73,7 +73,7 @@ def test_a_checkpoint_config_round_trips(config_file: Path) -> None:
         ("anchors=[[[10, 12]], [[5, 6], [7, 8]]]", "per stride the same number"),
         ("schedule.device=gpu", "auto, cpu, cuda or cuda:N"),
         ("crop_size=[96, 64]", "crop_size [96, 64] is larger than input_size [64, 96]"),
-        ("schedule.amp=fp16", "auto, bf16 or off"),
+        ("schedule.amp=fp32", "auto, bf16, fp16 or off"),
     ],
 )
 def test_bad_values_are_refused_with_the_key(config_file: Path, override: str, message: str):

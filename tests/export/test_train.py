@@ -155,8 +155,8 @@ def test_frozen_backbone_blocks_hold_still_until_the_unfreeze_epoch(cube_root, t
     assert all(torch.equal(a, b) for a, b in zip(frozen_before, frozen_after, strict=True))
     assert torch.equal(body._bn0.running_mean, stats_before)
     assert not torch.equal(body._blocks[10]._project_conv.weight, later_before)
-    trainer.epoch = 1
-    trainer.run(max_steps=1)  # from epoch 1 everything trains
+    trainer.run(max_steps=1)  # ends epoch 0, then a step of epoch 1, where everything trains
+    assert trainer.epoch == 1
     assert not torch.equal(body._bn0.running_mean, stats_before)
 
 
@@ -175,3 +175,19 @@ def test_cropped_training_samples_are_windows_of_the_whole_input(cube_root, tmp_
         inside = window_keypoints[0, 0]
         assert 0 <= inside[0] < 64 and 0 <= inside[1] < 96, "the window holds the object"
         assert torch.equal(window, image[:, y : y + 96, x : x + 64])
+
+
+def test_a_run_stopped_within_an_epoch_resumes_exactly(cube_root, tmp_path) -> None:
+    root, _ = cube_root
+    overrides = ("schedule.epochs=2", "schedule.epoch_size=8", "schedule.batch_size=2")
+    overrides += ("schedule.workers=0", "schedule.threads=1", "augment.occluder_p=0")
+    config = load_config(_config(root, tmp_path), overrides)
+    straight = Trainer(config, tmp_path / "straight")
+    straight.run()
+    Trainer(config, tmp_path / "resumed").run(max_steps=6)  # 2 of epoch 1's 4 steps
+    resumed = Trainer(config, tmp_path / "resumed", resume=True)
+    assert (resumed.epoch, resumed.epoch_step) == (1, 2)
+    resumed.run()
+    weights = straight.model.state_dict()
+    assert all(torch.equal(v, weights[k]) for k, v in resumed.model.state_dict().items())
+    assert [r["loss"] for r in resumed.history] == [r["loss"] for r in straight.history]
