@@ -17,8 +17,10 @@ $(RUNTIME_VENV)/bin/python:
 $(FULL_VENV)/bin/python:
 	$(PYTHON) -m venv $(FULL_VENV)
 
+# The runtime's tests run with the optional OpenVINO backend installed (its tests skip
+# without it); the wheel check below runs the runtime without it.
 runtime-env: $(RUNTIME_VENV)/bin/python
-	$(RUNTIME_VENV)/bin/pip install -q -e ".[test]"
+	$(RUNTIME_VENV)/bin/pip install -q -e ".[test,openvino]"
 
 # torch is pinned to 2.13.0 (a CPU build on this machine's disk) by the [train] extra.
 full-env: $(FULL_VENV)/bin/python

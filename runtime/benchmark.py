@@ -151,7 +151,8 @@ def benchmark_estimator(
     passes = len(estimator.shifts)
     settings = {
         "mode": "pipeline",
-        "threads": estimator.session.get_session_options().intra_op_num_threads,
+        "backend": estimator.backend,
+        "threads": estimator.threads,
         "input_size": list(estimator.spec.input_size),
         "images": len(images),
         "image_size": list(images[0].shape[:2]),

@@ -25,3 +25,9 @@ class ImageReadError(Bislim6dError):
 
 class OptionError(Bislim6dError, ValueError):
     """An option value out of its range (a threshold that is NaN, a count below 1, ...)."""
+
+
+def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (a library's, often long), or its type's name."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__

@@ -13,10 +13,11 @@ from . import checks
 from .camera import check_camera, load_camera
 from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, INPUT_NAME, OUTPUT_NAME
 from .detection import Detection
-from .errors import CameraError, ModelFormatError
+from .errors import CameraError, ModelFormatError, first_line
 from .image import to_bgr8
 from .letterbox import Letterbox, input_tensor
-from .model import first_line, load_model
+from .model import load_model
+from .openvino_backend import OpenVinoSession
 from .pnp import PnPSolver
 from .postprocess import PostProcessor, Timings
 
@@ -37,7 +38,7 @@ class PoseEstimator:
             ``camera_matrix``. Each call may pass its own.
         conf: class-specific score threshold, in [0, 1].
         iou: NMS IoU threshold, in [0, 1].
-        threads: onnxruntime intra-op threads (1..``model.MAX_THREADS``), default
+        threads: inference threads (1..``model.MAX_THREADS``), default
             ``os.cpu_count()``.
         pnp: PnP method, one of ``pnp.PNP_METHODS``.
         refine: refine each pose with ``solvePnPRefineLM``.
@@ -47,6 +48,10 @@ class PoseEstimator:
             ``len(TTA_SHIFTS)`` times the preprocess and inference time).
         max_per_class: at most this many detections of each class per image (the
             best-scoring after NMS); None (default) for no limit.
+        backend: inference engine, one of ``model.BACKENDS`` (``openvino`` needs
+            ``pip install "bislim6d[openvino]"``).
+        precision: OpenVINO's inference precision, one of
+            ``openvino_backend.OPENVINO_PRECISIONS`` (onnxruntime ignores it).
 
     Options out of range raise ``OptionError`` (a ValueError), bad cameras ``CameraError``.
     One estimator may be called from several threads; ``last_timings`` is per thread.
@@ -73,12 +78,15 @@ class PoseEstimator:
         max_detections: int = DEFAULT_MAX_DETECTIONS,
         tta: bool = False,
         max_per_class: int | None = None,
+        backend: str = "onnxruntime",
+        precision: str = "f32",
     ) -> None:
         solver = PnPSolver(pnp, checks.flag("refine", refine))
         self.shifts = TTA_SHIFTS if checks.flag("tta", tta) else NO_SHIFT
         cv2.setNumThreads(1)
         self.model_path = Path(model_path)
-        self.session, self.spec = load_model(model_path, threads)
+        self.backend = backend
+        self.session, self.spec = load_model(model_path, threads, backend, precision)
         if isinstance(camera, (str, Path)):
             self.camera = load_camera(camera)
         elif camera is not None:
@@ -89,6 +97,13 @@ class PoseEstimator:
             self.spec, conf, iou, solver, max_detections, max_per_class
         )
         self._local = threading.local()
+
+    @property
+    def threads(self) -> int:
+        """The backend's inference threads."""
+        if isinstance(self.session, OpenVinoSession):
+            return self.session.threads
+        return self.session.get_session_options().intra_op_num_threads
 
     @property
     def last_timings(self) -> Timings:
@@ -109,11 +124,11 @@ class PoseEstimator:
 
     def infer(self, tensor: np.ndarray) -> np.ndarray:
         """Run the network: input (1, 3, H, W) -> raw (N, 19 + C); ModelFormatError when
-        onnxruntime fails to run it or the output has the wrong shape."""
+        the backend fails to run it or the output has the wrong shape."""
         try:
             raw = self.session.run([OUTPUT_NAME], {INPUT_NAME: tensor})[0]
-        except Exception as exc:  # onnxruntime raises several unrelated exception types
-            message = f"{self.model_path}: onnxruntime failed ({first_line(exc)})"
+        except Exception as exc:  # the backends raise several unrelated exception types
+            message = f"{self.model_path}: {self.backend} failed ({first_line(exc)})"
             raise ModelFormatError(message) from None
         expected = (self.spec.num_predictors, self.spec.num_channels)
         if raw.ndim != 3 or raw.shape[1:] != expected:

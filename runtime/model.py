@@ -1,4 +1,4 @@
-"""Loading a bislim6d ONNX model into onnxruntime and checking it against the contract."""
+"""Loading a bislim6d ONNX model (onnxruntime or OpenVINO) and checking it against the contract."""
 
 from __future__ import annotations
 
@@ -9,9 +9,12 @@ import onnxruntime as ort
 
 from . import checks
 from .contract import INPUT_NAME, OUTPUT_NAME, ModelSpec
-from .errors import ModelFormatError
+from .errors import ModelFormatError, OptionError, first_line
+from .openvino_backend import OpenVinoSession
 
-MAX_THREADS = 1024  # onnxruntime intra-op threads
+MAX_THREADS = 1024  # inference threads
+#: Inference engines a model can run on (openvino: optional extra).
+BACKENDS = ("onnxruntime", "openvino")
 
 
 def session_options(threads: int | None = None) -> ort.SessionOptions:
@@ -27,35 +30,51 @@ def session_options(threads: int | None = None) -> ort.SessionOptions:
     return options
 
 
-def first_line(exc: BaseException) -> str:
-    """The first line of an (onnxruntime) exception's message, or its type's name."""
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
-
-
 def load_model(
-    path: str | Path, threads: int | None = None
-) -> tuple[ort.InferenceSession, ModelSpec]:
+    path: str | Path,
+    threads: int | None = None,
+    backend: str = "onnxruntime",
+    precision: str = "f32",
+) -> tuple[ort.InferenceSession | OpenVinoSession, ModelSpec]:
     """Open a model; raise ModelFormatError with one clear line if it is not a bislim6d model.
 
+    Args:
+        path: the ONNX file.
+        threads: inference threads (1..MAX_THREADS, default all cores).
+        backend: one of ``BACKENDS``; ``openvino`` needs the optional package.
+        precision: OpenVINO's inference precision (``OPENVINO_PRECISIONS``); onnxruntime
+            runs the graph's own precision.
+
     Returns:
-        The onnxruntime session and the model's metadata.
+        The session (onnxruntime's, or an ``OpenVinoSession`` with the same calls) and
+        the model's metadata.
     """
+    if backend not in BACKENDS:
+        raise OptionError(f"unknown backend {backend!r}; choose from {BACKENDS}")
     options = session_options(threads)
     path = Path(path)
     if not path.is_file():
         raise ModelFormatError(f"{path}: model file not found")
+    if backend == "openvino":
+        session = OpenVinoSession(path, options.intra_op_num_threads, precision)
+        metadata = session.metadata
+    else:
+        session = _onnxruntime_session(path, options)
+        metadata = session.get_modelmeta().custom_metadata_map
+    spec = ModelSpec.from_metadata(metadata, str(path))
+    check_io(session, spec, str(path))
+    return session, spec
+
+
+def _onnxruntime_session(path: Path, options: ort.SessionOptions) -> ort.InferenceSession:
     try:
-        session = ort.InferenceSession(
+        return ort.InferenceSession(
             str(path), sess_options=options, providers=["CPUExecutionProvider"]
         )
     except Exception as exc:  # onnxruntime raises several unrelated exception types
         raise ModelFormatError(
             f"{path}: not an ONNX model onnxruntime can load ({first_line(exc)})"
         ) from None
-    spec = ModelSpec.from_metadata(session.get_modelmeta().custom_metadata_map, str(path))
-    check_io(session, spec, str(path))
-    return session, spec
 
 
 def _shape_matches(shape: list, wanted: list[int | None]) -> bool:
@@ -67,7 +86,7 @@ def _shape_matches(shape: list, wanted: list[int | None]) -> bool:
     )
 
 
-def check_io(session: ort.InferenceSession, spec: ModelSpec, source: str) -> None:
+def check_io(session: ort.InferenceSession | OpenVinoSession, spec: ModelSpec, source: str) -> None:
     """Check the graph's input ``images`` and output ``raw`` against the metadata."""
     inputs = {i.name: i for i in session.get_inputs()}
     outputs = {o.name: o for o in session.get_outputs()}

@@ -89,15 +89,17 @@ class SPPF(nn.Module):
         return self.cv2(torch.cat([x, p1, p2, self.pool(p2)], dim=1))
 
 
-def shuffle_order(channels: int) -> torch.Tensor:
-    """(C,) channel indices of the interleaving shuffle: 0, C/2, 1, C/2 + 1, ...
+def channel_shuffle(x: torch.Tensor) -> torch.Tensor:
+    """(B, C, H, W) -> (B, C, H, W) with channels interleaved: 0, C/2, 1, C/2 + 1, ...
 
-    ``x.index_select(1, shuffle_order(C))`` equals viewing x as (B, 2, C/2, H, W), swapping
-    axes 1 and 2 and flattening back. As a constant index it exports to a single ONNX
-    Gather: no run-time shape arithmetic (Shape/Gather/Unsqueeze/Concat per reshape, about
-    5% of bislim n's onnxruntime time) and the batch axis is never folded into channels.
+    Written as reshape / transpose / reshape (ONNX Reshape-Transpose-Reshape), not as a
+    constant-index Gather: OpenVINO 2026.5's CPU plugin computes a channel-permuting Gather
+    between convolutions with the inverse permutation (docs/openvino.md), while this form
+    runs the same in onnxruntime and OpenVINO (and as fast in onnxruntime).
     """
-    return torch.arange(channels).view(2, channels // 2).t().reshape(-1)
+    _, channels, height, width = x.shape
+    grouped = x.view(-1, 2, channels // 2, height, width).transpose(1, 2)
+    return grouped.reshape(-1, channels, height, width)
 
 
 class GSConv(nn.Module):
@@ -108,11 +110,10 @@ class GSConv(nn.Module):
         half = c2 // 2
         self.cv1 = Conv(c1, half, k, s, act=act)
         self.cv2 = Conv(half, half, 5, 1, g=half, act=act)
-        self.register_buffer("shuffle", shuffle_order(2 * half), persistent=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         x1 = self.cv1(x)
-        return torch.cat([x1, self.cv2(x1)], dim=1).index_select(1, self.shuffle)
+        return channel_shuffle(torch.cat([x1, self.cv2(x1)], dim=1))
 
 
 class GSBottleneck(nn.Module):

@@ -15,10 +15,10 @@ from ..benchmark import (
     peak_gflops,
 )
 from ..estimator import PoseEstimator
-from ..model import load_model
+from ..model import BACKENDS, load_model
 from ..pnp import PNP_METHODS
 from ..synthetic import SYNTHETIC_K, synthetic_spec
-from .options import MAX_PER_CLASS_OPTION, THREADS_OPTION, TTA_OPTION
+from .options import MAX_PER_CLASS_OPTION, PRECISION_OPTION, THREADS_OPTION, TTA_OPTION
 
 
 @click.command()
@@ -31,6 +31,12 @@ from .options import MAX_PER_CLASS_OPTION, THREADS_OPTION, TTA_OPTION
               show_default=True)  # fmt: skip
 @TTA_OPTION
 @MAX_PER_CLASS_OPTION
+@click.option(
+    "--backend", "backends", type=click.Choice(BACKENDS), multiple=True,
+    default=("onnxruntime",), show_default=True,
+    help="Inference engine; repeat to time several in one run, one after the other.",
+)  # fmt: skip
+@PRECISION_OPTION
 @click.option(
     "--postprocess-only",
     is_flag=True,
@@ -63,10 +69,11 @@ from .options import MAX_PER_CLASS_OPTION, THREADS_OPTION, TTA_OPTION
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_class,
-              postprocess_only, objects, size, gflops, peak, as_json) -> None:  # fmt: skip
+              backends, precision, postprocess_only, objects, size, gflops, peak,
+              as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
-    Stages: preprocess (letterbox, HWC->CHW, /255), inference (onnxruntime), postprocess
+    Stages: preprocess (letterbox, HWC->CHW, /255), inference (the backend), postprocess
     (decode + NMS + mapping to image pixels), pnp. With --postprocess-only, MODEL is
     optional: without it a generated 10-class model of --size x --size input is used.
     """
@@ -83,16 +90,40 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
     elif model is None:
         raise click.UsageError("MODEL is required unless --postprocess-only is given")
     else:
-        estimator = PoseEstimator(
-            model, threads=threads, pnp=pnp_method, tta=tta, max_per_class=max_per_class
-        )
-        if estimator.camera is None:  # any camera will do for timing
-            estimator.camera = SYNTHETIC_K
         images = benchmark_images(source, 4)
-        int8 = "quantization" in estimator.spec.training
-        peak_value = peak_gflops(threads, int8) if peak else None
-        result = benchmark_estimator(estimator, images, warmup, runs, gflops, peak_value)
+        results = {}
+        for backend in dict.fromkeys(backends):  # each once, in the order given
+            estimator = PoseEstimator(
+                model, threads=threads, pnp=pnp_method, tta=tta, max_per_class=max_per_class,
+                backend=backend, precision=precision,
+            )  # fmt: skip
+            if estimator.camera is None:  # any camera will do for timing
+                estimator.camera = SYNTHETIC_K
+            int8 = "quantization" in estimator.spec.training
+            peak_value = peak_gflops(threads, int8) if peak else None
+            results[backend] = benchmark_estimator(
+                estimator, images, warmup, runs, gflops, peak_value
+            )
+        _report(results, precision, as_json)
+        return
     if as_json:
         click.echo(json.dumps({**result.to_json(), "machine": machine_info()}, indent=1))
     else:
+        click.echo(result.table())
+
+
+def _report(results: dict, precision: str, as_json: bool) -> None:
+    """One table per backend (a heading line when there are several), or one JSON."""
+    if as_json:
+        runs = {
+            backend: {**r.to_json(), "backend": backend, "precision": precision}
+            for backend, r in results.items()
+        }
+        body = next(iter(runs.values())) if len(runs) == 1 else {"backends": runs}
+        click.echo(json.dumps({**body, "machine": machine_info()}, indent=1))
+        return
+    for backend, result in results.items():
+        if len(results) > 1:
+            shown = f"{backend} ({precision})" if backend == "openvino" else backend
+            click.echo(f"backend: {shown}")
         click.echo(result.table())

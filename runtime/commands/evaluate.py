@@ -39,7 +39,8 @@ from .options import MODEL_ARGUMENT, model_options, split_options, timing_summar
 @MAX_PIXELS_OPTION
 @model_options
 def evaluate(model, bop_dir, split, split_file, targets, json_path, max_pixels, conf, iou,
-             threads, pnp_method, refine, max_det, max_per_class, tta) -> None:  # fmt: skip
+             threads, pnp_method, refine, max_det, max_per_class, tta, backend,
+             precision) -> None:  # fmt: skip
     """Score MODEL on BOP_DIR: 2D projection 5 px, ADD(-S) 0.1 d, 5cm5deg, recall.
 
     Each image is processed with its own camera from scene_camera.json. Metrics use the
@@ -52,8 +53,9 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, max_pixels, 
     dataset = BopDataset(bop_dir, split, split_file)
     target_list = evaluation.read_targets(targets) if targets else None
     estimator = PoseEstimator(
-        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class
-    )
+        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
+        backend, precision,
+    )  # fmt: skip
     timings, failures = [], []
 
     def detect(frame: Frame) -> list[Detection]:

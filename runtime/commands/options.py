@@ -12,7 +12,8 @@ from .. import checks
 from ..contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS
 from ..errors import OptionError
 from ..estimator import TTA_SHIFTS
-from ..model import MAX_THREADS
+from ..model import BACKENDS, MAX_THREADS
+from ..openvino_backend import OPENVINO_PRECISIONS
 from ..pnp import PNP_METHODS
 
 TTA_OPTION = click.option(
@@ -23,7 +24,15 @@ TTA_OPTION = click.option(
 )  # fmt: skip
 THREADS_OPTION = click.option(
     "--threads", type=click.IntRange(1, MAX_THREADS), default=None,
-    help="onnxruntime threads [default: all cores].",
+    help="Inference threads [default: all cores].",
+)  # fmt: skip
+BACKEND_OPTION = click.option(
+    "--backend", type=click.Choice(BACKENDS), default="onnxruntime", show_default=True,
+    help='Inference engine (openvino: pip install "bislim6d[openvino]").',
+)  # fmt: skip
+PRECISION_OPTION = click.option(
+    "--precision", type=click.Choice(OPENVINO_PRECISIONS), default="f32", show_default=True,
+    help="OpenVINO's inference precision (bf16 pays only on CPUs with bf16 units, e.g. AMX).",
 )  # fmt: skip
 MAX_PER_CLASS_OPTION = click.option(
     "--max-per-class", type=click.IntRange(1), default=None, metavar="N",
@@ -45,7 +54,8 @@ class Probability(click.ParamType):
 
 
 def model_options(command: Callable) -> Callable:
-    """--conf, --iou, --threads, --pnp, --refine, --max-det, --max-per-class, --tta."""
+    """--conf, --iou, --threads, --pnp, --refine, --max-det, --max-per-class, --tta,
+    --backend, --precision."""
     decorators = [
         click.option("--conf", default=DEFAULT_CONF, show_default=True, type=Probability(),
                      help="Class-specific score threshold."),
@@ -60,6 +70,8 @@ def model_options(command: Callable) -> Callable:
                      type=click.IntRange(1), help="At most this many detections per image."),
         MAX_PER_CLASS_OPTION,
         TTA_OPTION,
+        BACKEND_OPTION,
+        PRECISION_OPTION,
     ]  # fmt: skip
     for decorator in reversed(decorators):
         command = decorator(command)
