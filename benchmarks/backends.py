@@ -1,0 +1,86 @@
+"""End-to-end speed of the shipped models on each inference backend, in alternating rounds.
+
+Every (model, backend) pair gets a ``PoseEstimator`` on 2 threads (``--threads``); the
+rounds cycle through all pairs, each round running every pair on the same real 640x480
+LM-O frames (letterbox, network, decode + NMS, PnP of every detection), so that a change
+in the machine's speed while it runs (other jobs share its cores) touches all pairs alike.
+Medians over all rounds. Writes ``benchmarks/results/backends_speed.{md,json}``.
+
+Usage: python benchmarks/backends.py [--rounds 12] [--frames 8] [--threads 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from _common import REPO, SHARED, write_results
+
+from bislim6d.runtime.benchmark import machine_info
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.image import read_image
+from bislim6d.runtime.openvino_backend import openvino_available
+
+MODELS = ("bislim6d_lmo_n", "bislim6d_lmo_n_int8")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=12)
+    parser.add_argument("--frames", type=int, default=8)
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    backends = ["onnxruntime"] + (["openvino"] if openvino_available() else [])
+    scene = SHARED / "data" / "lmo" / "test" / "000002"
+    frames = [read_image(p) for p in sorted((scene / "rgb").glob("*.png"))[: args.frames]]
+    K = np.array([[572.4114, 0, 325.2611], [0, 573.57043, 242.04899], [0, 0, 1]])
+    estimators = {
+        (model, backend): PoseEstimator(
+            REPO / "models" / f"{model}.onnx", K, threads=args.threads, backend=backend
+        )
+        for model in MODELS
+        for backend in backends
+    }
+    total = {pair: [] for pair in estimators}
+    network = {pair: [] for pair in estimators}
+    for estimator in estimators.values():  # warm-up
+        for frame in frames[:3]:
+            estimator(frame)
+    for _ in range(args.rounds):
+        for pair, estimator in estimators.items():
+            for frame in frames:
+                start = time.perf_counter()
+                estimator(frame)
+                total[pair].append(1e3 * (time.perf_counter() - start))
+                network[pair].append(estimator.last_timings["inference"])
+    rows = [
+        {
+            "model": model,
+            "backend": backend,
+            "inference_ms": float(np.median(network[(model, backend)])),
+            "total_ms": float(np.median(total[(model, backend)])),
+        }
+        for model, backend in estimators
+    ]
+    machine = machine_info()
+    lines = [
+        f"# End-to-end speed per backend ({machine['cpu']}, {args.threads} threads)",
+        "",
+        f"`python benchmarks/backends.py --rounds {args.rounds} --frames {args.frames} "
+        f"--threads {args.threads}`: {args.frames} real LM-O frames (640x480), alternating "
+        f"rounds, medians; load average {machine['load_average_1_5_15']}.",
+        "",
+        "| model | backend | network ms | end to end ms | FPS |",
+        "|---|---|---:|---:|---:|",
+    ]
+    lines += [
+        f"| `{r['model']}` | {r['backend']} | {r['inference_ms']:.1f} | {r['total_ms']:.1f} | "
+        f"{1e3 / r['total_ms']:.1f} |"
+        for r in rows
+    ]
+    write_results("backends_speed", {"rows": rows, "machine": machine}, lines)
+
+
+if __name__ == "__main__":
+    main()
