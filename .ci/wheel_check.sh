@@ -3,7 +3,9 @@
 #   1. runtime only: torch absent, `bislim6d predict` end to end on the example images
 #      with the shipped model, and each training command refused in one line;
 #   2. with the [train] extra (torch==2.13.0, a CPU build on this machine's disk): every
-#      module imports and the training commands answer --help.
+#      module imports and the training commands answer --help;
+#   3. every network trains two steps of configs/smoke.yaml and exports with [train], and
+#      the runtime-only install runs `predict` on the export.
 # --no-compile: bytecode is written on import instead (torch alone has thousands of files).
 # Usage: .ci/wheel_check.sh dist/bislim6d-*.whl   (PYTHON picks the interpreter)
 set -euo pipefail
@@ -50,4 +52,16 @@ for package in (bislim6d.runtime, bislim6d.export):
 for command in train export synth average; do
     train/bin/bislim6d "$command" --help >/dev/null
 done
-echo "wheel check: passed (predict found $rows detections; training commands answer --help)"
+networks=$(train/bin/python -c "from bislim6d.export.nn.model import NETWORKS; print(*NETWORKS)")
+for network in $networks; do
+    echo "wheel check: $network: train 2 steps of configs/smoke.yaml, export, predict"
+    train/bin/bislim6d train "$repo/configs/smoke.yaml" --set "network=$network" \
+        --max-steps 2 --out "smoke-$network" >/dev/null 2>&1
+    train/bin/bislim6d export "smoke-$network/last.pt" >/dev/null 2>&1
+    runtime/bin/bislim6d predict "smoke-$network/smoke.onnx" \
+        "$repo/examples/lmo_synth/test/000000/rgb" --out "predict-$network" >/dev/null
+    images=$(find "predict-$network/json" -name '*.json' | wc -l)
+    [ "$images" -eq 4 ] || { echo "wheel check: $network: $images results, want 4" >&2; exit 1; }
+done
+echo "wheel check: passed (predict found $rows detections; training commands answer --help;"
+echo "  $networks each trained, exported and ran in the runtime-only install)"
