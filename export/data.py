@@ -106,7 +106,6 @@ class PoseDataset(Dataset):
         self.photos = occluder_photos or []
         self.min_visib = min_visib
         self.seed = seed
-        self.epoch = 0
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -118,8 +117,9 @@ class PoseDataset(Dataset):
         return torch.as_tensor(shares[self.source_of], dtype=torch.double)
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
-        """Frame ``index`` as augmented in epoch ``self.epoch`` (see ``sample``)."""
-        return self.sample(index, self.epoch)
+        """Frame ``index`` as augmented in epoch 0 (see ``sample``; training draws each
+        epoch's augmentation through ``EpochSamples``)."""
+        return self.sample(index, 0)
 
     def sample(self, index: int, epoch: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
         """-> image (3, H, W) float32 RGB in [0, 1], keypoints (M, 9, 2) px, classes (M,).
