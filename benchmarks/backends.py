@@ -6,13 +6,19 @@ LM-O frames (letterbox, network, decode + NMS, PnP of every detection), so that 
 in the machine's speed while it runs (other jobs share its cores) touches all pairs alike.
 Medians over all rounds. Writes ``benchmarks/results/backends_speed.{md,json}``.
 
+``--model PATH`` (repeatable) times other exports instead of the shipped models, e.g.
+untrained networks at 416 x 416 made with configs/smoke.yaml; those detect nothing, so
+their end-to-end time holds no PnP.
+
 Usage: python benchmarks/backends.py [--rounds 12] [--frames 8] [--threads 2]
+       [--model PATH ...] [--name backends_speed]
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 from _common import REPO, SHARED, write_results
@@ -22,7 +28,9 @@ from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.openvino_backend import openvino_available
 
-MODELS = ("bislim6d_lmo_n", "bislim6d_lmo_n_int8")
+SHIPPED = tuple(
+    REPO / "models" / f"{name}.onnx" for name in ("bislim6d_lmo_n", "bislim6d_lmo_n_int8")
+)
 
 
 def main() -> None:
@@ -30,16 +38,17 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=12)
     parser.add_argument("--frames", type=int, default=8)
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--model", action="append", type=Path, help="[default: shipped]")
+    parser.add_argument("--name", default="backends_speed", help="results file name")
     args = parser.parse_args()
+    models = args.model or list(SHIPPED)
     backends = ["onnxruntime"] + (["openvino"] if openvino_available() else [])
     scene = SHARED / "data" / "lmo" / "test" / "000002"
     frames = [read_image(p) for p in sorted((scene / "rgb").glob("*.png"))[: args.frames]]
     K = np.array([[572.4114, 0, 325.2611], [0, 573.57043, 242.04899], [0, 0, 1]])
     estimators = {
-        (model, backend): PoseEstimator(
-            REPO / "models" / f"{model}.onnx", K, threads=args.threads, backend=backend
-        )
-        for model in MODELS
+        (model.stem, backend): PoseEstimator(model, K, threads=args.threads, backend=backend)
+        for model in models
         for backend in backends
     }
     total = {pair: [] for pair in estimators}
@@ -68,7 +77,8 @@ def main() -> None:
         f"# End-to-end speed per backend ({machine['cpu']}, {args.threads} threads)",
         "",
         f"`python benchmarks/backends.py --rounds {args.rounds} --frames {args.frames} "
-        f"--threads {args.threads}`: {args.frames} real LM-O frames (640x480), alternating "
+        f"--threads {args.threads}{''.join(f' --model {m}' for m in args.model or [])}`: "
+        f"{args.frames} real LM-O frames (640x480), alternating "
         f"rounds, medians; load average {machine['load_average_1_5_15']}.",
         "",
         "| model | backend | network ms | end to end ms | FPS |",
@@ -79,7 +89,7 @@ def main() -> None:
         f"{1e3 / r['total_ms']:.1f} |"
         for r in rows
     ]
-    write_results("backends_speed", {"rows": rows, "machine": machine}, lines)
+    write_results(args.name, {"rows": rows, "machine": machine}, lines)
 
 
 if __name__ == "__main__":
