@@ -290,6 +290,7 @@ def export(
         "backbone": config.backbone,
         "loss": config.loss.kind,
         "epochs_trained": state["epoch"] + (0 if state.get("epoch_step") else 1),
+        "processes": state.get("world_size", 1),
         "data": [_data_name(s) for s in config.data.train],
         "checkpoint": Path(checkpoint).name,
         "weights": "raw" if raw_weights else "ema",

@@ -22,6 +22,7 @@ from bislim6d.export.config import TrainConfig, config_from_dict, load_config
 from bislim6d.export.distributed import Cluster, EpochSampler, stop_process_group
 from bislim6d.export.targets import Targets
 from bislim6d.export.train import Trainer
+from bislim6d.runtime.model import load_model
 
 from .cube_dataset import write_cube_dataset
 
@@ -220,3 +221,4 @@ def test_torchrun_trains_the_smoke_config_into_one_checkpoint_that_exports(tmp_p
     assert state["world_size"] == WORLD
     result = CliRunner().invoke(export, [str(out / "last.pt")])
     assert result.exit_code == 0, result.output
+    assert load_model(out / "smoke.onnx")[1].training["processes"] == WORLD
