@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from bislim6d.runtime.bop import read_scene
-from bislim6d.runtime.errors import OptionError
+from bislim6d.runtime.errors import ModelFormatError, OptionError
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import load_model
@@ -88,3 +88,12 @@ def test_both_backends_decode_the_same_detections_on_the_example_frames() -> Non
             assert np.abs(a.t - b.t).max() < 0.5  # mm
         found += len(ours)
     assert found >= len(frames), "the example frames hold objects the model finds"
+
+
+def test_a_file_openvino_cannot_read_is_one_clear_error(tmp_path) -> None:
+    pytest.importorskip("openvino")
+    fake = tmp_path / "fake.onnx"
+    fake.write_text("not a model")
+    with pytest.raises(ModelFormatError, match="OpenVINO cannot load this model") as info:
+        PoseEstimator(fake, backend="openvino")
+    assert str(fake) in str(info.value) and "\n" not in str(info.value)
