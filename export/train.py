@@ -123,8 +123,8 @@ def _device(name: str, cluster: Cluster) -> torch.device:
     device = torch.device(name)
     if device.type == "cuda" and cluster.distributed:
         device = torch.device("cuda", cluster.local_rank)
-    if device.type == "cuda":
-        torch.cuda.set_device(device)
+    if device.type == "cuda" and device.index is not None:
+        torch.cuda.set_device(device)  # NCCL and pinned-memory copies use the current GPU
     return device
 
 
