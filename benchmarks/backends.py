@@ -24,6 +24,7 @@ import numpy as np
 from _common import REPO, SHARED, write_results
 
 from bislim6d.runtime.benchmark import machine_info
+from bislim6d.runtime.bop import read_camera_json
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.openvino_backend import openvino_available
@@ -45,7 +46,7 @@ def main() -> None:
     backends = ["onnxruntime"] + (["openvino"] if openvino_available() else [])
     scene = SHARED / "data" / "lmo" / "test" / "000002"
     frames = [read_image(p) for p in sorted((scene / "rgb").glob("*.png"))[: args.frames]]
-    K = np.array([[572.4114, 0, 325.2611], [0, 573.57043, 242.04899], [0, 0, 1]])
+    K = read_camera_json(SHARED / "data" / "lmo" / "camera.json")
     estimators = {
         (model.stem, backend): PoseEstimator(model, K, threads=args.threads, backend=backend)
         for model in models

@@ -18,19 +18,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import onnx
 import onnxruntime as ort
 from _common import REPO, SHARED, write_results
-from onnxruntime.quantization import (
-    CalibrationDataReader,
-    CalibrationMethod,
-    QuantFormat,
-    QuantType,
-    quantize_static,
-)
-from onnxruntime.quantization.shape_inference import quant_pre_process
 
-from bislim6d.export.quantize import excluded_nodes
+from bislim6d.export.quantize import quantize_int8
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import session_options
@@ -44,34 +35,16 @@ VARIANTS = {
 }
 
 
-class _Images(CalibrationDataReader):
-    def __init__(self, tensors: list[np.ndarray]) -> None:
-        self.remaining = iter(tensors)
-
-    def get_next(self) -> dict | None:
-        tensor = next(self.remaining, None)
-        return None if tensor is None else {"images": tensor}
-
-
-def calibration_tensors() -> list[np.ndarray]:
+def calibration_folder(work: Path) -> Path:
+    """A folder of links to the 50 real ``splits/train.txt`` frames (what the shipped
+    INT8 file was calibrated on)."""
     lmo = SHARED / "data" / "lmo"
-    estimator = PoseEstimator(FP32, camera=np.eye(3))
-    names = (lmo / "splits" / "train.txt").read_text().split()
-    paths = [
-        lmo / "test" / name.split("/")[0] / "rgb" / f"{name.split('/')[1]}.png" for name in names
-    ]
-    return [estimator.preprocess(read_image(p))[0] for p in paths]
-
-
-def quantised(prepared: Path, out: Path, tensors: list, op_types: list[str] | None) -> Path:
-    extra = {} if op_types is None else {"op_types_to_quantize": op_types}
-    quantize_static(
-        str(prepared), str(out), _Images(tensors), quant_format=QuantFormat.QDQ,
-        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8, per_channel=True,
-        nodes_to_exclude=excluded_nodes(onnx.load(str(prepared))),
-        calibrate_method=CalibrationMethod.MinMax, **extra,
-    )  # fmt: skip
-    return out
+    folder = work / "calibration"
+    folder.mkdir()
+    for name in (lmo / "splits" / "train.txt").read_text().split():
+        scene, image = name.split("/")
+        (folder / f"{scene}_{image}.png").symlink_to(lmo / "test" / scene / "rgb" / f"{image}.png")
+    return folder
 
 
 def main() -> None:
@@ -79,19 +52,19 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
     args = parser.parse_args()
-    tensors = calibration_tensors()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_int8_"))
-    prepared = work / "prepared.onnx"
-    quant_pre_process(str(FP32), str(prepared), skip_symbolic_shape=True)
+    calibration = calibration_folder(work)
     files = {"fp32": FP32}
     for i, (name, op_types) in enumerate(VARIANTS.items()):
-        files[name] = quantised(prepared, work / f"variant{i}.onnx", tensors, op_types)
+        files[name] = work / f"variant{i}.onnx"
+        quantize_int8(FP32, files[name], calibration, limit=50, op_types=op_types)
     options = session_options(args.threads)
     sessions = {
         name: ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         for name, path in files.items()
     }
-    frame = {"images": tensors[0]}
+    first = sorted(calibration.iterdir())[0]
+    frame = {"images": PoseEstimator(FP32, camera=np.eye(3)).preprocess(read_image(first))[0]}
     reference = sessions["fp32"].run(None, frame)[0]
     times: dict[str, list[float]] = {name: [] for name in sessions}
     for session in sessions.values():

@@ -78,10 +78,17 @@ def excluded_nodes(model: onnx.ModelProto) -> list[str]:
     return list(excluded)
 
 
-def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: int = 64) -> dict:
+def quantize_int8(
+    fp32_path: Path,
+    int8_path: Path,
+    calib_folder: Path,
+    limit: int = 64,
+    op_types: list[str] | None = None,
+) -> dict:
     """Write an INT8 QDQ version of a bislim6d fp32 model; returns what was quantized.
 
-    A progress bar (on a terminal) counts the calibration images as they are run.
+    ``op_types``: the operator types to quantise (None: every type onnxruntime can; the
+    others stay fp32). A progress bar (on a terminal) counts the calibration images.
     """
     estimator = PoseEstimator(fp32_path, camera=np.eye(3))
     spec: ModelSpec = estimator.spec
@@ -104,6 +111,7 @@ def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: i
             per_channel=True,
             nodes_to_exclude=excluded,
             calibrate_method=CalibrationMethod.MinMax,
+            op_types_to_quantize=op_types,
         )
         proto = onnx.load(str(quantized))
     convs = {n.name for n in model.graph.node if n.op_type == "Conv"}
@@ -114,6 +122,8 @@ def quantize_int8(fp32_path: Path, int8_path: Path, calib_folder: Path, limit: i
         "fp32_convs": [name for name in excluded if name in convs],
         "fp32_nodes": excluded,
     }
+    if op_types is not None:
+        record["op_types"] = op_types
     spec.training = {**spec.training, "quantization": record}
     write_onnx(proto, spec, int8_path)
     return record

@@ -95,7 +95,8 @@ def channel_shuffle(x: torch.Tensor) -> torch.Tensor:
     Written as reshape / transpose / reshape (ONNX Reshape-Transpose-Reshape), not as a
     constant-index Gather: OpenVINO 2026.5's CPU plugin computes a channel-permuting Gather
     between convolutions with the inverse permutation (docs/openvino.md), while this form
-    runs the same in onnxruntime and OpenVINO (and as fast in onnxruntime).
+    computes the same in onnxruntime and OpenVINO (within 5% of the Gather's speed in
+    onnxruntime, benchmarks/results/shuffle_encoding_speed.md).
     """
     _, channels, height, width = x.shape
     grouped = x.view(-1, 2, channels // 2, height, width).transpose(1, 2)

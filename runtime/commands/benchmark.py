@@ -91,7 +91,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
         raise click.UsageError("MODEL is required unless --postprocess-only is given")
     else:
         images = benchmark_images(source, 4)
-        results = {}
+        results, peak_value = {}, None
         for backend in dict.fromkeys(backends):  # each once, in the order given
             estimator = PoseEstimator(
                 model, threads=threads, pnp=pnp_method, tta=tta, max_per_class=max_per_class,
@@ -99,8 +99,8 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
             )  # fmt: skip
             if estimator.camera is None:  # any camera will do for timing
                 estimator.camera = SYNTHETIC_K
-            int8 = "quantization" in estimator.spec.training
-            peak_value = peak_gflops(threads, int8) if peak else None
+            if peak and peak_value is None:  # the CPU's peak, once for all backends
+                peak_value = peak_gflops(threads, "quantization" in estimator.spec.training)
             results[backend] = benchmark_estimator(
                 estimator, images, warmup, runs, gflops, peak_value
             )
