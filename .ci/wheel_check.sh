@@ -5,7 +5,8 @@
 #   2. with the [train] extra (torch==2.13.0, a CPU build on this machine's disk): every
 #      module imports and the training commands answer --help;
 #   3. every network trains two steps of configs/smoke.yaml and exports with [train], and
-#      the runtime-only install runs `predict` on the export.
+#      the runtime-only install runs `predict` on the export; bislim also with the direct
+#      pose channels (format 2), predicted with --pose direct.
 # --no-compile: bytecode is written on import instead (torch alone has thousands of files).
 # Usage: .ci/wheel_check.sh dist/bislim6d-*.whl   (PYTHON picks the interpreter)
 set -euo pipefail
@@ -53,15 +54,22 @@ for command in train export synth average; do
     train/bin/bislim6d "$command" --help >/dev/null
 done
 networks=$(train/bin/python -c "from bislim6d.export.nn.model import NETWORKS; print(*NETWORKS)")
+smoke() { # NAME POSE TRAINING-OPTION...: train, export, predict with --pose POSE
+    local name=$1 pose=$2
+    shift 2
+    echo "wheel check: $name: train 2 steps of configs/smoke.yaml, export, predict --pose $pose"
+    train/bin/bislim6d train "$repo/configs/smoke.yaml" "$@" --max-steps 2 \
+        --out "smoke-$name" >/dev/null 2>&1
+    train/bin/bislim6d export "smoke-$name/last.pt" >/dev/null 2>&1
+    runtime/bin/bislim6d predict "smoke-$name/smoke.onnx" --pose "$pose" \
+        "$repo/examples/lmo_synth/test/000000/rgb" --out "predict-$name" >/dev/null
+    images=$(find "predict-$name/json" -name '*.json' | wc -l)
+    [ "$images" -eq 4 ] || { echo "wheel check: $name: $images results, want 4" >&2; exit 1; }
+}
 for network in $networks; do
-    echo "wheel check: $network: train 2 steps of configs/smoke.yaml, export, predict"
-    train/bin/bislim6d train "$repo/configs/smoke.yaml" --set "network=$network" \
-        --max-steps 2 --out "smoke-$network" >/dev/null 2>&1
-    train/bin/bislim6d export "smoke-$network/last.pt" >/dev/null 2>&1
-    runtime/bin/bislim6d predict "smoke-$network/smoke.onnx" \
-        "$repo/examples/lmo_synth/test/000000/rgb" --out "predict-$network" >/dev/null
-    images=$(find "predict-$network/json" -name '*.json' | wc -l)
-    [ "$images" -eq 4 ] || { echo "wheel check: $network: $images results, want 4" >&2; exit 1; }
+    smoke "$network" pnp --set "network=$network"
 done
+smoke bislim-direct direct --set network=bislim --set direct_pose=true
 echo "wheel check: passed (predict found $rows detections; training commands answer --help;"
-echo "  $networks each trained, exported and ran in the runtime-only install)"
+echo "  $networks and bislim with direct pose channels each trained, exported and ran in"
+echo "  the runtime-only install)"

@@ -56,6 +56,27 @@ def model_from_checkpoint(state: dict, use_ema: bool = True) -> PoseNet:
     return net.eval()
 
 
+def load_checkpoint_weights(model: PoseNet, path: str | Path) -> None:
+    """Copy a training checkpoint's EMA weights into ``model`` (fine-tuning).
+
+    The checkpoint must hold the same network, size and classes; one without direct pose
+    channels may start a network with them (``PoseHead.widened``).
+
+    Raises:
+        ValueError: not a checkpoint, or its weights do not fit ``model``.
+    """
+    own = model.state_dict()
+    weights = {
+        name: model.head.widened(value, own[name]) if name.startswith("head.convs.") else value
+        for name, value in load_checkpoint(path)["ema"].items()
+        if name in own
+    }
+    try:
+        model.load_state_dict(weights)
+    except RuntimeError as exc:
+        raise ValueError(f"{path}: its weights do not fit this network ({exc})") from None
+
+
 def average_checkpoints(states: list[dict], names: list[str]) -> dict:
     """One checkpoint whose weights are the element-wise mean of ``states``' EMA weights.
 

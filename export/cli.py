@@ -287,7 +287,7 @@ def export(
         "config": config.name,
         "network": config.network,
         "size": config.size,
-        "backbone": config.backbone,
+        "backbone": config.network_config().backbone,
         "loss": config.loss.kind,
         "epochs_trained": state["epoch"] + (0 if state.get("epoch_step") else 1),
         "processes": state.get("world_size", 1),

@@ -71,8 +71,9 @@ class TrainConfig:
     name: str = "exp"
     network: str = "bislim"
     size: str = "n"
-    #: cspdarknet (trained from scratch) or efficientnet-lite0/1/2 (ImageNet weights)
-    backbone: str = "cspdarknet"
+    #: cspdarknet or densenet (trained from scratch) or efficientnet-lite0/1/2 (ImageNet
+    #: weights); null: the network's default (densenet for smo, else cspdarknet)
+    backbone: str | None = None
     input_size: tuple[int, int] = (416, 416)
     #: start a pretrained backbone from its ImageNet weights (unless init or resume)
     pretrained: bool = True
@@ -86,12 +87,19 @@ class TrainConfig:
     loss: LossConfig = field(default_factory=LossConfig)
     schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
     out: str = "runs/train"
-    #: a bislim6d ONNX model of the same network to start from (fine-tuning), else None
+    #: a bislim6d ONNX model or training checkpoint (.pt, its EMA weights) of the same
+    #: network to start from (fine-tuning), else None; one without direct channels may
+    #: start a network with them (the new channels start from their initialisation)
     init: str | None = None
+    #: add direct pose channels (rotation and depth, runtime/direct.py) to the heads
+    direct_pose: bool = False
 
     def network_config(self) -> NetworkConfig:
         num_anchors = 1 if self.anchors is None else len(self.anchors[0])
-        return NetworkConfig(self.network, self.size, len(self.obj_ids), num_anchors, self.backbone)
+        return NetworkConfig(
+            self.network, self.size, len(self.obj_ids), num_anchors, self.backbone,
+            self.direct_pose,
+        )  # fmt: skip
 
     @property
     def train_size(self) -> tuple[int, int]:
@@ -181,6 +189,9 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "loss.l_conf": (_is_non_negative, ">= 0"),
     "loss.l_cls": (_is_non_negative, ">= 0"),
     "loss.l_ciou": (_is_non_negative, ">= 0"),
+    "loss.l_depth": (_is_non_negative, ">= 0"),
+    "loss.l_rot": (_is_non_negative, ">= 0"),
+    "loss.l_magic": (_is_non_negative, ">= 0"),
     "loss.w_obj": (_is_non_negative, ">= 0"),
     "loss.w_noobj": (_is_non_negative, ">= 0"),
     "loss.alpha": (_is_positive, "> 0"),

@@ -17,6 +17,7 @@ from torch.utils.data import Dataset
 
 from bislim6d.runtime.bop import BopDataset, Frame, ObjectModel
 from bislim6d.runtime.contract import DEFAULT_PAD_VALUE
+from bislim6d.runtime.direct import NUM_DIRECT_CHANNELS, encode_direct, focal_length
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import project
 from bislim6d.runtime.letterbox import input_tensor
@@ -32,6 +33,8 @@ from .augment import (
 )
 
 PHOTO_SUFFIXES = (".png", ".jpg", ".jpeg")
+#: One training sample: image (3, H, W), keypoints (M, 9, 2) px, classes (M,), direct (M, 7).
+Sample = tuple[torch.Tensor, np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass
@@ -116,13 +119,14 @@ class PoseDataset(Dataset):
         shares = np.array([s.weight for s in self.sources]) / counts
         return torch.as_tensor(shares[self.source_of], dtype=torch.double)
 
-    def __getitem__(self, index: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+    def __getitem__(self, index: int) -> Sample:
         """Frame ``index`` as augmented in epoch 0 (see ``sample``; training draws each
         epoch's augmentation through ``EpochSamples``)."""
         return self.sample(index, 0)
 
-    def sample(self, index: int, epoch: int) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
-        """-> image (3, H, W) float32 RGB in [0, 1], keypoints (M, 9, 2) px, classes (M,).
+    def sample(self, index: int, epoch: int) -> Sample:
+        """-> image (3, H, W) float32 RGB in [0, 1], keypoints (M, 9, 2) px, classes (M,),
+        direct pose targets (M, 7) (``bislim6d.runtime.direct``, for the warped camera).
 
         The augmentation is drawn from the stream (seed, epoch, index). (H, W) is the
         input size, or the crop size for augmented samples when cropping.
@@ -133,7 +137,7 @@ class PoseDataset(Dataset):
             rng = np.random.default_rng([self.seed, epoch, index])
         image = read_image(frame.rgb_path)
         warp = sample_warp(rng, frame.K, image.shape[:2], self.input_size, self.augment)
-        keypoints, classes = self._targets(frame, warp.rotation, warp.K)
+        keypoints, classes, direct = self._targets(frame, warp.rotation, warp.K)
         out_size = self.input_size
         if rng is not None and self.crop_size is not None:
             offset = crop_offset(rng, keypoints[:, 0], self.input_size, self.crop_size)
@@ -142,12 +146,14 @@ class PoseDataset(Dataset):
         image = apply_warp(image, warp, out_size, DEFAULT_PAD_VALUE)
         if rng is not None:
             image = self._photometric(image, keypoints, rng)
-        return torch.from_numpy(input_tensor(image)[0]), keypoints, classes
+        return torch.from_numpy(input_tensor(image)[0]), keypoints, classes, direct
 
     def _targets(
         self, frame: Frame, camera_rotation: np.ndarray, K: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        kps, classes = [], []
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Keypoints (M, 9, 2) px, classes (M,) and direct targets (M, 7) of the objects
+        seen by the camera K (3, 3) turned by ``camera_rotation`` (3, 3)."""
+        kps, classes, rotations, centres = [], [], [], []
         for gt in frame.gt:
             if gt.obj_id not in self.class_of:
                 continue
@@ -156,7 +162,16 @@ class PoseDataset(Dataset):
             R, t = camera_rotation @ gt.R, camera_rotation @ gt.t
             kps.append(project(self.keypoints_3d[gt.obj_id], R, t, K))
             classes.append(self.class_of[gt.obj_id])
-        return np.array(kps, np.float32).reshape(-1, 9, 2), np.array(classes, np.int64)
+            rotations.append(R)
+            centres.append(R @ self.keypoints_3d[gt.obj_id][0] + t)
+        direct = np.zeros((0, NUM_DIRECT_CHANNELS))
+        if kps:
+            direct = encode_direct(np.array(rotations), np.array(centres), focal_length(K))
+        return (
+            np.array(kps, np.float32).reshape(-1, 9, 2),
+            np.array(classes, np.int64),
+            direct.astype(np.float32),
+        )
 
     def _photometric(
         self, image: np.ndarray, keypoints: np.ndarray, rng: np.random.Generator
@@ -182,12 +197,12 @@ class EpochSamples(Dataset):
     def __len__(self) -> int:
         return len(self.dataset)
 
-    def __getitem__(self, key: tuple[int, int]) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+    def __getitem__(self, key: tuple[int, int]) -> Sample:
         epoch, index = key
         return self.dataset.sample(index, epoch)
 
 
-def collate(batch: list) -> tuple[torch.Tensor, list[np.ndarray], list[np.ndarray]]:
-    """Stack images; keep per-image keypoints and classes as lists."""
-    images, keypoints, classes = zip(*batch, strict=True)
-    return torch.stack(images), list(keypoints), list(classes)
+def collate(batch: list[Sample]) -> tuple[torch.Tensor, list[np.ndarray], list, list]:
+    """Stack images; keep per-image keypoints, classes and direct targets as lists."""
+    images, keypoints, classes, direct = zip(*batch, strict=True)
+    return torch.stack(images), list(keypoints), list(classes), list(direct)

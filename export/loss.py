@@ -11,7 +11,12 @@ L = l_pt L_pt + l_conf L_conf + l_cls L_cls (+ l_ciou L_ciou for PLoss), where
   - ``ploss``: (1 - b) c(D) + b IoU of the keypoint boxes, so confidence learns from the
     rough box early; plus the CIoU term of paper eqs. 3-5 on the keypoint boxes;
   - ``fiou``: FIoU, the weighted IoU of the front, side and top faces' projected boxes;
-* L_cls: BCE of the class scores of positives against one-hot targets.
+* L_cls: BCE of the class scores of positives against one-hot targets;
+* with direct pose channels (``bislim6d.runtime.direct``), l_depth L_depth + l_rot L_rot:
+  L_depth the mean absolute error of log(z / f) (a relative depth error), L_rot the
+  point-matching loss of the allocentric rotation: the mean distance between the 8 box
+  corners (about the centre, in diameters) under the predicted and true rotation, for
+  symmetric objects from each predicted corner to the nearest true corner.
 
 d_th is a fraction of the input's longer side (30 px at 640 in the YOLO6D paper).
 """
@@ -21,10 +26,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
+from bislim6d.runtime.bop import ObjectModel
 from bislim6d.runtime.contract import CLASS_CHANNEL, CONF_CHANNEL, NUM_KEYPOINT_CHANNELS
+from bislim6d.runtime.direct import DEPTH_CHANNEL
 
 from .decode import PredictorGrid, decode_keypoints
 from .targets import Targets
@@ -48,6 +56,9 @@ class LossConfig:
     alpha: float = 2.0
     d_th_fraction: float = 30.0 / 640.0
     iou_blend: float = 0.5
+    l_depth: float = 2.0
+    l_rot: float = 1.0
+    l_magic: float = 0.01  # MagicCubeNet's L_M (magiccube only; the paper's lambda_M)
     conf_warmup_epochs: int = 0  # yolo6d: epochs without the confidence term
     fiou_weights: tuple[float, float, float] = (0.4, 0.3, 0.3)
 
@@ -95,13 +106,69 @@ def face_iou(pred: torch.Tensor, true: torch.Tensor, weights: tuple[float, ...])
     return total
 
 
-class PoseLoss:
-    """Callable loss: (raw (B, N, 19 + C), Targets, epoch) -> (total, {term: value})."""
+@dataclass
+class ObjectShapes:
+    """What the rotation loss needs of each class.
 
-    def __init__(self, config: LossConfig, grid: PredictorGrid, input_size: tuple[int, int]):
+    Attributes:
+        corners: (C, 8, 3) box corners about the keypoint-0 centre, in diameters.
+        symmetric: (C,) bool, whether the closest-corner form of the loss applies.
+    """
+
+    corners: torch.Tensor
+    symmetric: torch.Tensor
+
+    @classmethod
+    def of(cls, objects: list[ObjectModel]) -> ObjectShapes:
+        """The shapes of ``objects``, in class order."""
+        corners = [(o.keypoints[1:] - o.keypoints[0]) / o.diameter for o in objects]
+        return cls(
+            torch.tensor(np.array(corners), dtype=torch.float32),
+            torch.tensor([o.symmetric for o in objects]),
+        )
+
+
+def rotation_from_6d(columns: torch.Tensor) -> torch.Tensor:
+    """(P, 6) two rotation columns -> (P, 3, 3) rotations, by Gram-Schmidt."""
+    b1 = F.normalize(columns[:, :3], dim=1, eps=1e-6)
+    a2 = columns[:, 3:6]
+    b2 = F.normalize(a2 - (b1 * a2).sum(dim=1, keepdim=True) * b1, dim=1, eps=1e-6)
+    return torch.stack([b1, b2, torch.cross(b1, b2, dim=1)], dim=2)
+
+
+def rotation_loss(
+    pred: torch.Tensor, true: torch.Tensor, corners: torch.Tensor, symmetric: torch.Tensor
+) -> torch.Tensor:
+    """Point-matching loss of rotations pred, true (P, 3, 3) on corners (P, 8, 3); scalar.
+
+    Rows with ``symmetric`` (P,) take each predicted corner's distance to the nearest true
+    corner instead of to its own.
+    """
+    moved_pred = corners @ pred.transpose(1, 2)
+    moved_true = corners @ true.transpose(1, 2)
+    own = torch.linalg.norm(moved_pred - moved_true, dim=2)
+    nearest = torch.cdist(moved_pred, moved_true).min(dim=2).values
+    return torch.where(symmetric[:, None], nearest, own).mean()
+
+
+class PoseLoss:
+    """Callable loss: (raw (B, N, 19 + C + D), Targets, epoch) -> (total, {term: value}).
+
+    ``shapes`` is needed when ``num_direct`` (D) is not 0.
+    """
+
+    def __init__(
+        self,
+        config: LossConfig,
+        grid: PredictorGrid,
+        input_size: tuple[int, int],
+        shapes: ObjectShapes | None = None,
+        num_direct: int = 0,
+    ):
         self.config = config
         self.grid = grid
         self.d_th = config.d_th_fraction * max(input_size)
+        self.shapes, self.num_direct = shapes, num_direct
 
     def __call__(
         self, raw: torch.Tensor, targets: Targets, epoch: int = 0
@@ -111,7 +178,8 @@ class PoseLoss:
         conf_target = torch.zeros_like(conf_logits)
         conf_weight = torch.full_like(conf_logits, cfg.w_noobj)
         zero = raw.sum() * 0.0
-        l_pt = l_cls = l_ciou = zero
+        l_pt = l_cls = l_ciou = l_depth = l_rot = zero
+        class_end = raw.shape[-1] - self.num_direct
         if len(targets):
             b, n = targets.batch_index.to(raw.device), targets.predictor.to(raw.device)
             p = raw[b, n]
@@ -130,9 +198,11 @@ class PoseLoss:
                 l_ciou = (1 - ciou).mean()
             conf_target[b, n] = self._confidence_target(kp_pred.detach(), kp_true, iou.detach())
             conf_weight[b, n] = cfg.w_obj
-            num_classes = raw.shape[-1] - CLASS_CHANNEL
+            num_classes = class_end - CLASS_CHANNEL
             onehot = F.one_hot(targets.class_id.to(raw.device), num_classes).to(raw.dtype)
-            l_cls = F.binary_cross_entropy_with_logits(p[:, CLASS_CHANNEL:], onehot)
+            l_cls = F.binary_cross_entropy_with_logits(p[:, CLASS_CHANNEL:class_end], onehot)
+            if self.num_direct:
+                l_depth, l_rot = self._direct_terms(p[:, class_end:], targets)
         bce = F.binary_cross_entropy_with_logits(conf_logits, conf_target, reduction="none")
         l_conf = (bce * conf_weight).sum() / conf_weight.sum()
         conf_on = cfg.kind != "yolo6d" or epoch >= cfg.conf_warmup_epochs
@@ -140,7 +210,25 @@ class PoseLoss:
         if conf_on:
             total = total + cfg.l_conf * l_conf
         terms = {"pt": l_pt, "conf": l_conf, "cls": l_cls, "ciou": l_ciou}
+        if self.num_direct:
+            total = total + cfg.l_depth * l_depth + cfg.l_rot * l_rot
+            terms |= {"depth": l_depth, "rot": l_rot}
         return total, {k: float(v.detach()) for k, v in terms.items()}
+
+    def _direct_terms(
+        self, pred: torch.Tensor, targets: Targets
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """L_depth and L_rot of the positives' direct channels pred (P, 7)."""
+        true = targets.direct.to(pred.device)
+        l_depth = (pred[:, DEPTH_CHANNEL] - true[:, DEPTH_CHANNEL]).abs().mean()
+        class_id = targets.class_id.to(pred.device)
+        l_rot = rotation_loss(
+            rotation_from_6d(pred[:, :6]),
+            rotation_from_6d(true[:, :6]),
+            self.shapes.corners.to(pred.device)[class_id],
+            self.shapes.symmetric.to(pred.device)[class_id],
+        )
+        return l_depth, l_rot
 
     def _confidence_target(
         self, kp_pred: torch.Tensor, kp_true: torch.Tensor, iou: torch.Tensor

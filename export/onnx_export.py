@@ -16,6 +16,7 @@ import torch
 from bislim6d.runtime.bop import ObjectModel, read_camera_json, read_models_info
 from bislim6d.runtime.contract import (
     CONF_CHANNEL,
+    DIRECT_POSE,
     INPUT_NAME,
     NUM_KEYPOINT_CHANNELS,
     OUTPUT_NAME,
@@ -70,6 +71,7 @@ def model_spec(
         anchors=config.anchors,
         camera_matrix=camera,
         training=training,
+        direct_pose=DIRECT_POSE if config.network_config().num_direct else None,
     )
     spec.validate("export")
     return spec
@@ -97,7 +99,8 @@ def export_onnx(model: PoseNet, spec: ModelSpec, path: Path) -> None:
 
 
 def _declare_output_shape(proto: onnx.ModelProto, spec: ModelSpec) -> None:
-    """State ``raw``'s static shape (batch, N, 19 + C); the tracer leaves N and 19 + C symbolic."""
+    """State ``raw``'s static shape (batch, N, 19 + C + D); the tracer leaves N and the
+    channels symbolic."""
     dims = proto.graph.output[0].type.tensor_type.shape.dim
     dims[0].dim_param = "batch"
     dims[1].dim_value = spec.num_predictors

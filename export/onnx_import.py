@@ -5,6 +5,10 @@ The exporter folds every BatchNorm into the conv before it, so an ONNX model hol
 BatchNorm parameters. Loading puts ``W'`` back into the conv and makes the BatchNorm add
 ``b'``; ``recalibrate_batchnorm`` then gives each BatchNorm the statistics of a real batch
 so that training-mode forward passes (batch statistics) compute what the ONNX model does.
+
+A model without direct pose channels may initialise a network with them: its head convs
+fill the keypoint, confidence and class channels, and the direct channels keep their
+initialisation.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ def load_onnx_weights(model: PoseNet, path: str | Path) -> None:
             weights[node.output[0]] = weights[node.input[0]]
     state = {name: value.clone() for name, value in model.state_dict().items()}
     loaded: set[str] = set()
+    _widen_head_weights(model, weights, proto)
     for node in proto.graph.node:
         if node.op_type == "Conv":
             loaded |= _load_conv(node, weights, state, path)
@@ -45,13 +50,32 @@ def load_onnx_weights(model: PoseNet, path: str | Path) -> None:
         if name in state and name not in loaded:
             _assign(state, name, value, path)
             loaded.add(name)
-    missing = [n for n in state if n not in loaded and not n.endswith("num_batches_tracked")]
+    missing = [
+        n
+        for n in state
+        if n not in loaded
+        and not n.endswith("num_batches_tracked")
+        and not n.startswith("magic_cube.")  # a training loss: not in the exported graph
+    ]
     if missing:
         raise ValueError(
             f"{path}: no weights for {len(missing)} tensors of the network (e.g. {missing[0]}): "
             "was it exported from this network, size and number of classes?"
         )
     model.load_state_dict(state)
+
+
+def _widen_head_weights(model: PoseNet, weights: dict[str, np.ndarray], proto) -> None:
+    """Give a keypoints-only file's head convs the network's direct channels, in place."""
+    for node in proto.graph.node:
+        module = _module_name(node.name) if node.op_type == "Conv" else ""
+        if not module.startswith("head.convs."):
+            continue
+        conv = model.get_submodule(module)
+        for name, own in zip(node.input[1:3], (conv.weight, conv.bias), strict=False):
+            if name in weights:
+                value = torch.from_numpy(np.array(weights[name]))
+                weights[name] = model.head.widened(value, own).numpy()
 
 
 def _load_conv(

@@ -27,7 +27,7 @@ def augmentation_grid(
     rows = -(-count // columns)
     mosaic = np.zeros((rows * H, columns * W, 3), np.uint8)
     for n, index in enumerate(picks):
-        image, keypoints, classes = dataset[int(index)]
+        image, keypoints, classes, _ = dataset[int(index)]
         tile = np.ascontiguousarray(
             (image.numpy().transpose(1, 2, 0)[:, :, ::-1] * 255).astype(np.uint8)
         )

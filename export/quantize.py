@@ -59,22 +59,22 @@ def calibration_images(folder: Path, limit: int) -> list[Path]:
 
 
 def excluded_nodes(model: onnx.ModelProto) -> list[str]:
-    """The head convs (the convs feeding the output reshapes) and every node after them."""
-    consumers: dict[str, list[onnx.NodeProto]] = {}
-    for node in model.graph.node:
-        for name in node.input:
-            consumers.setdefault(name, []).append(node)
+    """The head convs (the last convs before the output) and every node after them.
 
-    def feeds_reshape(node: onnx.NodeProto) -> bool:
-        return any(c.op_type == "Reshape" for c in consumers.get(node.output[0], []))
-
-    pending = [n for n in model.graph.node if n.op_type == "Conv" and feeds_reshape(n)]
+    Found by walking back from the output through every node that is not a Conv, and
+    stopping at Convs (the head's) and at Shape nodes (the reshapes' sizes, which lead
+    back into the network but carry no values to quantise).
+    """
+    producer = {out: node for node in model.graph.node for out in node.output}
+    pending = [producer[o.name] for o in model.graph.output if o.name in producer]
     excluded: dict[str, None] = {}
     while pending:
         node = pending.pop()
-        if node.name not in excluded:
-            excluded[node.name] = None
-            pending += [c for out in node.output for c in consumers.get(out, [])]
+        if node.name in excluded:
+            continue
+        excluded[node.name] = None
+        if node.op_type not in ("Conv", "Shape"):
+            pending += [producer[name] for name in node.input if name in producer]
     return list(excluded)
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from bislim6d.runtime.direct import NUM_DIRECT_CHANNELS
 from bislim6d.runtime.keypoints import NUM_KEYPOINTS
 
 from .decode import PredictorGrid
@@ -33,12 +34,18 @@ class Targets:
         predictor: (P,) index into ``raw``'s N axis.
         keypoints: (P, 9, 2) target keypoints, input px.
         class_id: (P,) class index.
+        direct: (P, 7) direct pose channel targets (``bislim6d.runtime.direct``).
     """
 
     batch_index: torch.Tensor
     predictor: torch.Tensor
     keypoints: torch.Tensor
     class_id: torch.Tensor
+    direct: torch.Tensor | None = None
+
+    def __post_init__(self) -> None:
+        if self.direct is None:
+            self.direct = torch.zeros(len(self.predictor), NUM_DIRECT_CHANNELS)
 
     def __len__(self) -> int:
         return int(self.predictor.numel())
@@ -79,6 +86,7 @@ def assign_targets(
     strides: tuple[int, ...],
     input_size: tuple[int, int],
     anchors: list[list[tuple[float, float]]] | None = None,
+    direct: list[np.ndarray] | None = None,
 ) -> Targets:
     """Assign the objects of a batch to predictors.
 
@@ -88,14 +96,17 @@ def assign_targets(
         grid: the PredictorGrid of this input size.
         strides: head strides; input_size: (H, W).
         anchors: per level, anchor sizes in px, or None.
+        direct: per image, (M, 7) direct pose targets, or None (zeros).
 
     Objects whose centroid lies outside the input are not assigned.
     """
     num_anchors = 1 if anchors is None else len(anchors[0])
     H, W = input_size
-    rows_b, rows_p, rows_k, rows_c = [], [], [], []
-    for b, (kps, cls) in enumerate(zip(keypoints, class_ids, strict=True)):
-        for kp, c in zip(kps, cls, strict=True):
+    if direct is None:
+        direct = [np.zeros((len(c), NUM_DIRECT_CHANNELS)) for c in class_ids]
+    rows_b, rows_p, rows_k, rows_c, rows_d = [], [], [], [], []
+    for b, (kps, cls, poses) in enumerate(zip(keypoints, class_ids, direct, strict=True)):
+        for kp, c, pose in zip(kps, cls, poses, strict=True):
             centroid = kp[0]
             if not (0 <= centroid[0] < W and 0 <= centroid[1] < H):
                 continue
@@ -110,9 +121,11 @@ def assign_targets(
                         rows_p.append(index)
                         rows_k.append(kp)
                         rows_c.append(int(c))
+                        rows_d.append(pose)
     return Targets(
         torch.tensor(rows_b, dtype=torch.long),
         torch.tensor(rows_p, dtype=torch.long),
         torch.tensor(np.array(rows_k, np.float32).reshape(-1, NUM_KEYPOINTS, 2)),
         torch.tensor(rows_c, dtype=torch.long),
+        torch.tensor(np.array(rows_d, np.float32).reshape(-1, NUM_DIRECT_CHANNELS)),
     )

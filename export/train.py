@@ -26,12 +26,12 @@ from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader
 from tqdm import tqdm
 
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import load_checkpoint, load_checkpoint_weights, save_checkpoint
 from .config import TrainConfig
 from .data import EpochSamples, PoseDataset, collate, load_photos
 from .decode import predictor_grid
 from .distributed import Cluster, EpochSampler, start_process_group, sum_over_ranks
-from .loss import PoseLoss
+from .loss import ObjectShapes, PoseLoss
 from .nn.model import PoseNet
 from .onnx_import import load_onnx_weights, recalibrate_batchnorm
 from .targets import assign_targets
@@ -221,7 +221,13 @@ class Trainer:
         self.grid = predictor_grid(
             config.train_size, self.model.strides, self.model.head.num_anchors, config.anchors
         )
-        self.loss = PoseLoss(config.loss, self.grid, config.input_size)
+        self.loss = PoseLoss(
+            config.loss,
+            self.grid,
+            config.input_size,
+            ObjectShapes.of([self.dataset.objects[o] for o in config.obj_ids]),
+            self.model.head.num_direct,
+        )
         self.steps_per_epoch = max(1, s.epoch_size // (s.batch_size * self.cluster.world_size))
         self.loader = training_loader(
             self.dataset,
@@ -251,7 +257,11 @@ class Trainer:
             self._restore(load_checkpoint(self.out_dir / "last.pt"))
 
     def _initialise(self, path: str, batches: int = 4) -> None:
-        """Start from an exported model's weights, BatchNorms fitted to ``batches`` batches."""
+        """Start from a checkpoint's EMA weights, or from an exported model's weights with
+        the BatchNorms fitted to ``batches`` batches."""
+        if Path(path).suffix == ".pt":
+            load_checkpoint_weights(self.model, path)
+            return
         load_onnx_weights(self.model, path)
         self.loader.sampler.set_epoch(0)
         images = torch.cat([b[0] for b in itertools.islice(self.loader, batches)])
@@ -293,7 +303,9 @@ class Trainer:
             self._ddp_trainable = trainable
         return self._ddp
 
-    def train_step(self, images: torch.Tensor, keypoints: list, classes: list, step: int) -> dict:
+    def train_step(
+        self, images: torch.Tensor, keypoints: list, classes: list, direct: list, step: int
+    ) -> dict:
         """One optimiser step; returns this process's loss terms (floats)."""
         for group in self.optimizer.param_groups:
             group["lr"] = learning_rate(self.config, step, self.steps_per_epoch)
@@ -304,6 +316,7 @@ class Trainer:
             self.model.strides,
             self.config.train_size,
             self.config.anchors,
+            direct,
         )
         self.model.train()
         self._hold_frozen()
@@ -311,8 +324,11 @@ class Trainer:
         with torch.autocast(
             self.device.type, self.amp_dtype or torch.float32, enabled=self.amp_dtype is not None
         ):
-            raw = network(images.to(self.device, non_blocking=True))
+            raw, magic = network(images.to(self.device, non_blocking=True), auxiliary=True)
         total, terms = self.loss(raw.float(), targets, self.epoch)
+        if self.model.magic_cube is not None:
+            total = total + self.config.loss.l_magic * magic.float()
+            terms["magic"] = float(magic.detach())
         self.optimizer.zero_grad(set_to_none=True)
         self.scaler.scale(total).backward()
         self.scaler.unscale_(self.optimizer)
@@ -357,9 +373,9 @@ class Trainer:
                 leave=False,
                 disable=not self.cluster.is_main,
             )
-            for i, (images, keypoints, classes) in enumerate(bar, start=first):
+            for i, (images, keypoints, classes, direct) in enumerate(bar, start=first):
                 terms = self.train_step(
-                    images, keypoints, classes, self.epoch * self.steps_per_epoch + i
+                    images, keypoints, classes, direct, self.epoch * self.steps_per_epoch + i
                 )
                 for k, v in terms.items():
                     sums[k] = sums.get(k, 0.0) + v

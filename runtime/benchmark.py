@@ -157,6 +157,7 @@ def benchmark_estimator(
         "images": len(images),
         "image_size": list(images[0].shape[:2]),
         "pnp": estimator.postprocessor.pnp.method,
+        "pose": estimator.postprocessor.pose,
         "passes": passes,
     }
     result = summarize(_time(run, warmup, runs), settings)
@@ -175,12 +176,13 @@ def benchmark_postprocess(
     pnp_method: str = "sqpnp",
     variants: int = 20,
     max_per_class: int | None = None,
+    pose: str | None = None,
 ) -> BenchmarkResult:
     """Time decode + NMS + PnP alone on generated raw outputs with ``num_objects`` objects."""
     from .pnp import PnPSolver
 
     post = PostProcessor(
-        spec, conf, iou, PnPSolver(pnp_method), DEFAULT_MAX_DETECTIONS, max_per_class
+        spec, conf, iou, PnPSolver(pnp_method), DEFAULT_MAX_DETECTIONS, max_per_class, pose
     )
     K = spec.camera_matrix if spec.camera_matrix is not None else SYNTHETIC_K
     inputs = [synthetic_raw(spec, num_objects, seed=s, K=K) for s in range(variants)]
@@ -200,6 +202,7 @@ def benchmark_postprocess(
         "objects": num_objects,
         "mean_detections": float(np.mean(found[warmup:])),
         "pnp": pnp_method,
+        "pose": post.pose,
     }
     return summarize(timings, settings)
 

@@ -18,6 +18,11 @@ cy the row), s its stride and (aw, ah) its anchor size in strides (1, 1 without 
 * channel 18 (``CONF_CHANNEL``): objectness confidence, sigmoid(r18)
 * channels 19..19+C-1 (from ``CLASS_CHANNEL``): per-class probability, sigmoid(r)
 
+* format 2, with ``direct_pose`` set: 7 more channels after the classes
+  (from ``direct_channel(C)``): 6 for the first two columns of the allocentric rotation
+  (``direct.py``) and 1 for log(z / f), z the depth (mm) of the keypoint-0 centre and f
+  the focal length in input pixels.
+
 Keypoints are in letterboxed input pixels; the score of a predictor is
 ``sigmoid(r18) * max_c sigmoid(r_19+c)`` for its best class c. A predictor with any
 non-finite value is no candidate.
@@ -33,12 +38,13 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .camera import camera_problem
+from .direct import NUM_DIRECT_CHANNELS
 from .errors import ModelFormatError
 from .jsonio import parse_json
 from .keypoints import KEYPOINT_ORDER, NUM_KEYPOINTS
 from .metadata import FIELDS, FieldError, parse_field, short_json
 
-FORMAT_VERSION = 1
+FORMAT_VERSIONS = (1, 2)  # what this runtime reads: 1 keypoints only, 2 with direct channels
 INPUT_NAME = "images"
 OUTPUT_NAME = "raw"
 NUM_KEYPOINT_CHANNELS = 2 * NUM_KEYPOINTS  # channels 0..17: x, y of the 9 keypoints
@@ -46,6 +52,10 @@ CONF_CHANNEL = NUM_KEYPOINT_CHANNELS  # 18: objectness
 CLASS_CHANNEL = CONF_CHANNEL + 1  # 19: the first class channel
 NUM_BOX_CHANNELS = CLASS_CHANNEL  # 19 channels before the C class channels
 DEFAULT_PAD_VALUE = 114  # letterbox border, grey
+#: The direct pose encoding of ``direct.py``, the value of the ``direct_pose`` field.
+DIRECT_POSE = "allocentric-6d+log-depth"
+#: ``direct_pose`` encodings: name -> channels after the class channels.
+DIRECT_POSE_CHANNELS = {DIRECT_POSE: NUM_DIRECT_CHANNELS}
 
 #: Post-processing defaults of every entry point (CLI, ``PoseEstimator``, benchmark).
 DEFAULT_CONF = 0.25  # class-specific score threshold
@@ -80,6 +90,8 @@ class ModelSpec:
         camera_matrix: (3, 3) default intrinsics, or None.
         training: free-form description of how the model was trained.
         keypoint_order: the text of ``keypoints.KEYPOINT_ORDER`` the model was trained with.
+        direct_pose: the encoding of the direct pose channels (a key of
+            ``DIRECT_POSE_CHANNELS``, format 2), or None for a keypoints-only model.
     """
 
     class_names: list[str]
@@ -94,6 +106,7 @@ class ModelSpec:
     camera_matrix: np.ndarray | None = None
     training: dict = field(default_factory=dict)
     keypoint_order: str = KEYPOINT_ORDER
+    direct_pose: str | None = None
 
     @property
     def num_classes(self) -> int:
@@ -105,9 +118,19 @@ class ModelSpec:
         return 1 if self.anchors is None else len(self.anchors[0])
 
     @property
+    def num_direct_channels(self) -> int:
+        """D, the direct pose channels per predictor (0 for a keypoints-only model)."""
+        return 0 if self.direct_pose is None else DIRECT_POSE_CHANNELS[self.direct_pose]
+
+    @property
     def num_channels(self) -> int:
-        """Values per predictor in ``raw``: 19 + C."""
-        return CLASS_CHANNEL + self.num_classes
+        """Values per predictor in ``raw``: 19 + C + D."""
+        return CLASS_CHANNEL + self.num_classes + self.num_direct_channels
+
+    @property
+    def format_version(self) -> int:
+        """The oldest format that holds this model: 2 with direct channels, else 1."""
+        return 1 if self.direct_pose is None else 2
 
     @property
     def num_predictors(self) -> int:
@@ -122,7 +145,9 @@ class ModelSpec:
         values["diameters"] = np.asarray(self.diameters).tolist()
         if self.camera_matrix is not None:
             values["camera_matrix"] = np.asarray(self.camera_matrix).tolist()
-        values["bislim6d_format"] = FORMAT_VERSION
+        values["bislim6d_format"] = self.format_version
+        if self.direct_pose is None:
+            del values["direct_pose"]  # a keypoints-only model stays a format-1 file
         return {k: json.dumps(v) for k, v in values.items()}
 
     @classmethod
@@ -133,7 +158,7 @@ class ModelSpec:
             raise ModelFormatError(
                 f"{source}: not a bislim6d model, metadata lacks {', '.join(missing)}"
             )
-        _check_format(_decode(metadata, "bislim6d_format", source), source)
+        version = _check_format(_decode(metadata, "bislim6d_format", source), source)
         values = {}
         for key in (k for k in FIELDS if k in metadata):
             try:
@@ -143,6 +168,11 @@ class ModelSpec:
                     f"{source}: invalid bislim6d metadata: {key} {exc}"
                 ) from None
         spec = cls(**values)
+        if version < spec.format_version:
+            raise ModelFormatError(
+                f"{source}: invalid bislim6d metadata: direct_pose needs bislim6d_format 2, "
+                f"the file says {version}"
+            )
         spec.validate(source)
         return spec
 
@@ -153,6 +183,10 @@ class ModelSpec:
             problems.append(f"keypoint_order {self.keypoint_order!r} is not {KEYPOINT_ORDER!r}")
         if not (_is_int(self.pad_value) and 0 <= self.pad_value <= 255):
             problems.append(f"pad_value must be an integer 0..255, got {self.pad_value!r}")
+        if self.direct_pose is not None and self.direct_pose not in DIRECT_POSE_CHANNELS:
+            problems.append(
+                f"direct_pose {self.direct_pose!r} is not one of {list(DIRECT_POSE_CHANNELS)}"
+            )
         if self.camera_matrix is not None:
             problem = camera_problem(np.asarray(self.camera_matrix, np.float64))
             if problem is not None:
@@ -227,11 +261,17 @@ def _decode(metadata: dict[str, str], key: str, source: str) -> object:
     return parse_json(metadata[key], f"{source}: metadata {key}", ModelFormatError)
 
 
-def _check_format(version: object, source: str) -> None:
-    """Accept format 1 written as the JSON number 1 (what ``to_metadata`` writes) or "1"."""
-    if isinstance(version, bool) or version not in (FORMAT_VERSION, str(FORMAT_VERSION)):
-        raise ModelFormatError(
-            f"{source}: bislim6d_format is {short_json(version)}; this runtime reads format "
-            f"{FORMAT_VERSION} (the JSON number {FORMAT_VERSION} or the string "
-            f'"{FORMAT_VERSION}")'
-        )
+def direct_channel(num_classes: int) -> int:
+    """The first direct pose channel of a model with ``num_classes`` classes: 19 + C."""
+    return CLASS_CHANNEL + num_classes
+
+
+def _check_format(version: object, source: str) -> int:
+    """The format number, written as a JSON number (what ``to_metadata`` writes) or string."""
+    for known in FORMAT_VERSIONS:
+        if not isinstance(version, bool) and version in (known, str(known)):
+            return known
+    raise ModelFormatError(
+        f"{source}: bislim6d_format is {short_json(version)}; this runtime reads formats "
+        f"{', '.join(map(str, FORMAT_VERSIONS))} (a JSON number or the same number as a string)"
+    )

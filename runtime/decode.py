@@ -78,11 +78,18 @@ class Candidates:
             post-processor maps them to original image pixels).
         scores: (M,) float64 class-specific score (confidence x class probability).
         class_ids: (M,) int64 class index into the model's classes.
+        direct: (M, D) float64 direct pose channels (D = 0, the default, for a
+            keypoints-only model; ``direct.py`` says what they mean).
     """
 
     keypoints: np.ndarray
     scores: np.ndarray
     class_ids: np.ndarray
+    direct: np.ndarray = None  # type: ignore[assignment]  # set in __post_init__
+
+    def __post_init__(self) -> None:
+        if self.direct is None:
+            self.direct = np.zeros((len(self.scores), 0))
 
     def __len__(self) -> int:
         return len(self.scores)
@@ -96,6 +103,7 @@ class Candidates:
             np.concatenate([p.keypoints for p in parts]),
             np.concatenate([p.scores for p in parts]),
             np.concatenate([p.class_ids for p in parts]),
+            np.concatenate([p.direct for p in parts]),
         )
 
 
@@ -113,29 +121,40 @@ def _logit(p: float) -> float:
 
 
 def decode(
-    raw: np.ndarray, tables: GridTables, conf: float, max_candidates: int = 1000
+    raw: np.ndarray,
+    tables: GridTables,
+    conf: float,
+    max_candidates: int = 1000,
+    num_direct: int = 0,
 ) -> Candidates:
     """Decode one image's raw output into candidates whose score is at least ``conf``.
 
     Args:
-        raw: (N, 19 + C) pre-activation head values, rows as in ``tables``.
+        raw: (N, 19 + C + D) pre-activation head values, rows as in ``tables``.
         tables: the model's grid tables.
         conf: threshold on the class-specific score, in [0, 1].
         max_candidates: keep at most this many, the highest-scoring.
+        num_direct: D, the direct pose channels after the classes (0: none).
 
     Returns:
         The surviving candidates, keypoints decoded only for them.
     """
-    if raw.ndim != 2 or raw.shape[0] != tables.num_predictors or raw.shape[1] <= CLASS_CHANNEL:
+    if (
+        raw.ndim != 2
+        or raw.shape[0] != tables.num_predictors
+        or raw.shape[1] <= CLASS_CHANNEL + num_direct
+    ):
         raise ValueError(
-            f"raw output has shape {raw.shape}, expected ({tables.num_predictors}, 19 + C)"
+            f"raw output has shape {raw.shape}, expected ({tables.num_predictors}, 19 + C"
+            + (f" + {num_direct})" if num_direct else ")")
         )
+    class_end = raw.shape[1] - num_direct
     rows = np.flatnonzero(raw[:, CONF_CHANNEL] >= _logit(conf))
     selected = raw[rows].astype(np.float64)
     if not np.isfinite(selected.sum()):  # rare (a broken model): drop non-finite rows
         finite = np.isfinite(selected).all(axis=1)
         rows, selected = rows[finite], selected[finite]
-    class_logits = selected[:, CLASS_CHANNEL:]
+    class_logits = selected[:, CLASS_CHANNEL:class_end]
     class_ids = np.argmax(class_logits, axis=1)
     best_logit = np.take_along_axis(class_logits, class_ids[:, None], axis=1)[:, 0]
     scores = _sigmoid(selected[:, CONF_CHANNEL]) * _sigmoid(best_logit)
@@ -148,4 +167,5 @@ def decode(
     keypoints = offsets * tables.anchors[rows][:, None, :] + cells
     keypoints[:, 0] = 2.0 * _sigmoid(offsets[:, 0]) - 0.5 + cells[:, 0]
     keypoints *= tables.strides[rows][:, None, None]
-    return Candidates(keypoints, scores[passed], class_ids[passed].astype(np.int64))
+    direct = selected[:, class_end:]
+    return Candidates(keypoints, scores[passed], class_ids[passed].astype(np.int64), direct)

@@ -52,6 +52,9 @@ class PoseEstimator:
             ``pip install "bislim6d[openvino]"``).
         precision: OpenVINO's inference precision, one of
             ``openvino_backend.OPENVINO_PRECISIONS`` (onnxruntime ignores it).
+        pose: how poses are made, one of ``postprocess.POSE_MODES``; None for the
+            model's default (``pnp``, or ``postprocess.DEFAULT_DIRECT_POSE`` for models
+            with direct pose channels).
 
     Options out of range raise ``OptionError`` (a ValueError), bad cameras ``CameraError``.
     One estimator may be called from several threads; ``last_timings`` is per thread.
@@ -80,6 +83,7 @@ class PoseEstimator:
         max_per_class: int | None = None,
         backend: str = "onnxruntime",
         precision: str = "f32",
+        pose: str | None = None,
     ) -> None:
         solver = PnPSolver(pnp, checks.flag("refine", refine))
         self.shifts = TTA_SHIFTS if checks.flag("tta", tta) else NO_SHIFT
@@ -94,7 +98,7 @@ class PoseEstimator:
         else:
             self.camera = self.spec.camera_matrix
         self.postprocessor = PostProcessor(
-            self.spec, conf, iou, solver, max_detections, max_per_class
+            self.spec, conf, iou, solver, max_detections, max_per_class, pose
         )
         self._local = threading.local()
 
@@ -123,7 +127,7 @@ class PoseEstimator:
         return [(input_tensor(lb.apply(bgr, self.spec.pad_value)), lb) for lb in letterboxes]
 
     def infer(self, tensor: np.ndarray) -> np.ndarray:
-        """Run the network: input (1, 3, H, W) -> raw (N, 19 + C); ModelFormatError when
+        """Run the network: input (1, 3, H, W) -> raw (N, 19 + C + D); ModelFormatError when
         the backend fails to run it or the output has the wrong shape."""
         try:
             raw = self.session.run([OUTPUT_NAME], {INPUT_NAME: tensor})[0]

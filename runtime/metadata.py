@@ -120,6 +120,7 @@ _PARSERS: dict[str, Callable[[object], object]] = {
     "pad_value": _pad_value,
     "camera_matrix": _camera_matrix,
     "training": _training,
+    "direct_pose": lambda v: None if v is None else _text(v),
 }
 FIELDS = tuple(_PARSERS)  # in a fixed order, so the first bad field reported is always the same
 

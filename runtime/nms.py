@@ -43,6 +43,8 @@ def weighted_nms(
 ) -> Candidates:
     """Fuse overlapping candidates of the same class (see the module docstring).
 
+    The direct pose channels of a cluster are fused like its keypoints.
+
     Args:
         candidates: M candidates (keypoints (M, 9, 2) px).
         iou: IoU of keypoint boxes at or above which two candidates are one object.
@@ -63,11 +65,18 @@ def weighted_nms(
     np.fill_diagonal(same_cluster, True)
     leaders, membership = _clusters(same_cluster, class_ids, max_detections, max_per_class)
     weights = membership * scores[None, :]  # (K, M)
-    flat = keypoints.reshape(len(scores), int(np.prod(keypoints.shape[1:])))
+    flat_keypoints = keypoints.reshape(len(scores), int(np.prod(keypoints.shape[1:])))
+    flat = np.concatenate([flat_keypoints, candidates.direct[order]], axis=1)
     fused = (weights @ flat) / weights.sum(axis=1, keepdims=True)
     lone = membership.sum(axis=1) == 1
     fused[lone] = flat[leaders[lone]]  # a cluster of one passes bit-exactly unchanged
-    return Candidates(fused.reshape(-1, *keypoints.shape[1:]), scores[leaders], class_ids[leaders])
+    split = flat_keypoints.shape[1]
+    return Candidates(
+        fused[:, :split].reshape(-1, *keypoints.shape[1:]),
+        scores[leaders],
+        class_ids[leaders],
+        fused[:, split:],
+    )
 
 
 def _clusters(

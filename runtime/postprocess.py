@@ -17,9 +17,17 @@ from . import checks
 from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, ModelSpec
 from .decode import Candidates, decode, grid_tables
 from .detection import Detection
+from .direct import DEPTH_CHANNEL, decode_direct, with_depth
+from .errors import OptionError
 from .letterbox import Letterbox
 from .nms import keypoint_boxes, weighted_nms
-from .pnp import PnPSolver
+from .pnp import PnPSolver, Pose
+
+#: How a detection's pose is made: ``pnp`` from its keypoints; ``direct`` from the direct
+#: pose channels; ``fused``: PnP's rotation and image position with the direct depth.
+POSE_MODES = ("pnp", "direct", "fused")
+#: The pose mode of models with direct channels when none is asked for.
+DEFAULT_DIRECT_POSE = "fused"
 
 Timings = dict[str, float]  # stage -> ms
 
@@ -35,6 +43,8 @@ class PostProcessor:
         max_detections: at most this many detections per image (>= 1).
         max_per_class: at most this many detections of each class (the best), None for
             no limit.
+        pose: one of ``POSE_MODES``; None for ``pnp`` with keypoints-only models and
+            ``DEFAULT_DIRECT_POSE`` with models that have direct channels.
 
     Bad values raise ``OptionError``. One instance may serve several threads at once.
     """
@@ -47,8 +57,10 @@ class PostProcessor:
         pnp: PnPSolver | None = None,
         max_detections: int = DEFAULT_MAX_DETECTIONS,
         max_per_class: int | None = None,
+        pose: str | None = None,
     ) -> None:
         self.spec = spec
+        self.pose = _pose_mode(pose, spec)
         self.conf = checks.probability("conf", conf)
         self.iou = checks.probability("iou", iou)
         self.pnp = pnp or PnPSolver()
@@ -92,12 +104,12 @@ class PostProcessor:
         return detections, {"postprocess": 1e3 * (middle - start), "pnp": 1e3 * (end - middle)}
 
     def _posed(self, fused: Candidates, K: np.ndarray) -> list[Detection]:
-        """A Detection with its PnP pose for each fused candidate (keypoints in image px)."""
+        """A Detection with its pose for each fused candidate (keypoints in image px)."""
         detections = []
         boxes = keypoint_boxes(fused.keypoints)
-        rows = zip(fused.keypoints, boxes, fused.scores, fused.class_ids, strict=True)
-        for kp, box, score, class_id in rows:
-            pose = self.pnp(self.spec.keypoints_3d[class_id], kp, K)
+        poses = self._poses(fused, K)
+        rows = zip(fused.keypoints, boxes, fused.scores, fused.class_ids, poses, strict=True)
+        for kp, box, score, class_id, pose in rows:
             detections.append(
                 Detection(
                     int(class_id),
@@ -113,7 +125,56 @@ class PostProcessor:
             )
         return detections
 
+    def _poses(self, fused: Candidates, K: np.ndarray) -> list[Pose]:
+        """The pose of each fused candidate, made as ``self.pose`` says."""
+        pnp = []
+        if self.pose != "direct":
+            rows = zip(fused.keypoints, fused.class_ids, strict=True)
+            pnp = [self._pnp(kp, class_id, K) for kp, class_id in rows]
+        if self.pose == "pnp":
+            return pnp
+        centres_mm = np.asarray(self.spec.keypoints_3d, np.float64)[fused.class_ids, 0]
+        R, t = decode_direct(fused.direct, fused.keypoints[:, 0], centres_mm, K)
+        finite = np.isfinite(R).all(axis=(1, 2)) & np.isfinite(t).all(axis=1)
+        direct = [Pose(*pose) for pose in zip(R, t, finite.tolist(), strict=True)]
+        if self.pose == "direct":
+            return direct
+        return [_fused(*row) for row in zip(pnp, direct, centres_mm, strict=True)]
+
+    def _pnp(self, keypoints: np.ndarray, class_id: int, K: np.ndarray) -> Pose:
+        return self.pnp(self.spec.keypoints_3d[class_id], keypoints, K)
+
     def _candidates(self, raw: np.ndarray, letterbox: Letterbox) -> Candidates:
-        """One pass's candidates with keypoints in original image pixels."""
-        found = decode(raw, self.tables, self.conf)
-        return Candidates(letterbox.to_original(found.keypoints), found.scores, found.class_ids)
+        """One pass's candidates with keypoints in original image pixels.
+
+        The depth channel is made relative to the original image's focal length:
+        log(z / f_input) + log(scale) = log(z / f_image).
+        """
+        found = decode(raw, self.tables, self.conf, num_direct=self.spec.num_direct_channels)
+        if found.direct.shape[1]:
+            found.direct[:, DEPTH_CHANNEL] += np.log(float(np.mean(letterbox.scale_xy)))
+        keypoints = letterbox.to_original(found.keypoints)
+        return Candidates(keypoints, found.scores, found.class_ids, found.direct)
+
+
+def _fused(pnp: Pose, direct: Pose, centre_mm: np.ndarray) -> Pose:
+    """PnP's rotation and centre ray with the direct pose's centre depth; either pose
+    alone where the other failed. centre_mm: (3,) the keypoint-0 centre, model frame."""
+    if not (pnp.ok and direct.ok):
+        return pnp if pnp.ok else direct
+    depth = float((direct.R @ centre_mm + direct.t)[2])
+    return Pose(pnp.R, with_depth(pnp.R, pnp.t, centre_mm, depth), True)
+
+
+def _pose_mode(pose: str | None, spec: ModelSpec) -> str:
+    """The pose mode to use; OptionError for an unknown one or one the model cannot do."""
+    if pose is None:
+        return "pnp" if spec.direct_pose is None else DEFAULT_DIRECT_POSE
+    if pose not in POSE_MODES:
+        raise OptionError(f"unknown pose mode {pose!r}; choose from {POSE_MODES}")
+    if pose != "pnp" and spec.direct_pose is None:
+        raise OptionError(
+            f"pose mode {pose!r} needs a model with direct pose channels (format 2); this "
+            "model has keypoints only: use pnp"
+        )
+    return pose

@@ -2,8 +2,9 @@
 
 ``synthetic_raw`` builds the raw output a trained model would give for a few objects:
 every object's projected keypoints encoded (the inverse of ``decode``) at its centroid cell
-and the 8 neighbouring cells with lower confidence and a little keypoint noise, all other
-predictors at low confidence. It exists so that ``bislim6d benchmark --postprocess-only``
+and the 8 neighbouring cells with lower confidence and a little keypoint noise (and, for a
+model with direct pose channels, its exact direct pose), all other predictors at low
+confidence. It exists so that ``bislim6d benchmark --postprocess-only``
 times decode + NMS + PnP on realistic work.
 """
 
@@ -12,8 +13,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .contract import CONF_CHANNEL, ModelSpec
+from .contract import CLASS_CHANNEL, CONF_CHANNEL, ModelSpec, direct_channel
 from .decode import GridTables, grid_tables
+from .direct import encode_direct, focal_length
 from .keypoints import box_keypoints, project
 from .letterbox import Letterbox
 
@@ -70,17 +72,20 @@ def synthetic_raw(
     K: np.ndarray = SYNTHETIC_K,
     image_size: tuple[int, int] = SYNTHETIC_IMAGE_SIZE,
 ) -> tuple[np.ndarray, Letterbox]:
-    """A raw output (N, 19 + C) float32 holding ``num_objects`` objects, and its letterbox."""
+    """A raw output (N, 19 + C + D) float32 holding ``num_objects`` objects, and its letterbox."""
     rng = np.random.default_rng(seed)
     tables = grid_tables(spec)
     letterbox = Letterbox.fit(image_size, spec.input_size)
     raw = rng.normal(0.0, 1.0, (tables.num_predictors, spec.num_channels))
     raw[:, CONF_CHANNEL] = rng.normal(-8.0, 1.5, tables.num_predictors)
-    raw[:, CONF_CHANNEL + 1 :] -= 4.0
+    classes = slice(CLASS_CHANNEL, direct_channel(spec.num_classes))
+    raw[:, classes] -= 4.0
+    focal_input = focal_length(K) * float(np.mean(letterbox.scale_xy))
     level_starts = np.flatnonzero(np.diff(tables.strides, prepend=0.0))
     for index in range(num_objects):
         class_id = index % spec.num_classes
         R, t = _random_pose(rng, K, image_size)
+        direct = encode_direct(R[None], (R @ spec.keypoints_3d[class_id][0] + t)[None], focal_input)
         keypoints = letterbox.to_input(project(spec.keypoints_3d[class_id], R, t, K))
         level = index % len(level_starts)
         stride = spec.strides[level]
@@ -92,6 +97,7 @@ def synthetic_raw(
                 noisy = keypoints + rng.normal(0.0, 0.5, keypoints.shape)
                 _encode(raw, tables, row, noisy)
                 raw[row, CONF_CHANNEL] = 4.0 if dr == dc == 0 else 1.0
-                raw[row, CONF_CHANNEL + 1 :] = -4.0
-                raw[row, CONF_CHANNEL + 1 + class_id] = 5.0
+                raw[row, classes] = -4.0
+                raw[row, CLASS_CHANNEL + class_id] = 5.0
+                raw[row, direct_channel(spec.num_classes) :] = direct[0, : spec.num_direct_channels]
     return raw.astype(np.float32), letterbox

@@ -1,7 +1,8 @@
 """BiSlim-6D and its ablation variants: backbone + neck + keypoint heads -> ``raw``.
 
 Every variant ends in the same head and emits the runtime contract's ``raw`` tensor
-(B, N, 19 + C): predictors ordered by scale, grid row, grid column, anchor
+(B, N, 19 + C), or (B, N, 19 + C + 7) with the direct pose channels
+(``bislim6d.runtime.direct``): predictors ordered by scale, grid row, grid column, anchor
 (``bislim6d.runtime.contract``).
 
 Variants (``NETWORKS``):
@@ -10,6 +11,12 @@ Variants (``NETWORKS``):
     csp-pan    CSPDarknet + YOLOv5 PAN
     mfpn       CSPDarknet + BiFPN with vertical residuals (MFPN-6D)
     yolo6d     Darknet-19 with passthrough, one stride-32 head (YOLO6D)
+    magiccube  backbone + BiFPN with dense convs + task subnetworks with direct pose
+               channels, and MagicCubeNet's training loss (MagicCubePose; ``subnets.py``)
+    smo        DenseNet with MHSA (``densenet.py``) + BiFPN with dense convs + SMO-6DPose's
+               subnetworks (MHSA and iterative refinement; ``subnets.py``)
+
+The CSPDarknet-neck networks may take a pretrained EfficientNet-Lite backbone instead.
 """
 
 from __future__ import annotations
@@ -20,20 +27,24 @@ import torch
 from torch import nn
 
 from bislim6d.runtime.contract import NUM_BOX_CHANNELS
+from bislim6d.runtime.direct import NUM_DIRECT_CHANNELS
 
 from .backbones import CSPDarknet, Darknet19, scaled_depth
 from .blocks import Conv
+from .densenet import DenseNetBackbone
 from .efficientnet import BACKBONE_VARIANTS, EfficientNetLite, neck_channels
 from .necks import BiFPNNeck, PANNeck
+from .subnets import DIRECT_BIAS, PRIOR, MagicCubeNet, SmoHead, SubnetHead
 
 #: size name -> (width multiplier, depth multiplier), YOLOv5 conventions.
 SIZES: dict[str, tuple[float, float]] = {"n": (0.25, 0.33), "s": (0.5, 0.33), "m": (0.75, 0.67)}
-NETWORKS = ("bislim", "csp-bifpn", "csp-pan", "mfpn", "yolo6d")
+NETWORKS = ("bislim", "csp-bifpn", "csp-pan", "mfpn", "yolo6d", "magiccube", "smo")
+#: Networks whose heads always carry the direct pose channels (one predictor per cell).
+DIRECT_NETWORKS = ("magiccube", "smo")
 #: Backbones of the CSPDarknet-neck networks: CSPDarknet (from scratch) or a pretrained one.
-BACKBONES = ("cspdarknet", *BACKBONE_VARIANTS)
-
-#: Prior probability of an object in a predictor, for the confidence/class bias init.
-_PRIOR = 0.01
+BACKBONES = ("cspdarknet", "densenet", *BACKBONE_VARIANTS)
+#: The backbone of a network when none is asked for (the others: cspdarknet).
+DEFAULT_BACKBONES = {"smo": "densenet"}
 
 
 @dataclass(frozen=True)
@@ -45,31 +56,47 @@ class NetworkConfig:
         size: one of SIZES (for yolo6d the width multiplier only; ``m`` is the original).
         num_classes: C.
         num_anchors: A predictors per cell (1 = anchor-free).
+        backbone: one of BACKBONES; None for the network's default (``DEFAULT_BACKBONES``).
+        direct: add the direct pose channels (rotation and depth) to every predictor
+            (always there for the DIRECT_NETWORKS).
     """
 
     network: str = "bislim"
     size: str = "n"
     num_classes: int = 1
     num_anchors: int = 1
-    backbone: str = "cspdarknet"
+    backbone: str | None = None
+    direct: bool = False
+
+    @property
+    def num_direct(self) -> int:
+        """D, the direct pose channels per predictor (0 or 7)."""
+        return NUM_DIRECT_CHANNELS if self.direct or self.network in DIRECT_NETWORKS else 0
 
     def __post_init__(self) -> None:
         if self.network not in NETWORKS:
             raise ValueError(f"unknown network {self.network!r}; choose from {NETWORKS}")
+        if self.backbone is None:
+            object.__setattr__(self, "backbone", DEFAULT_BACKBONES.get(self.network, "cspdarknet"))
         if self.size not in SIZES:
             raise ValueError(f"unknown size {self.size!r}; choose from {tuple(SIZES)}")
         if self.backbone not in BACKBONES:
             raise ValueError(f"unknown backbone {self.backbone!r}; choose from {BACKBONES}")
         if self.network == "yolo6d" and self.backbone != "cspdarknet":
             raise ValueError("yolo6d has its own backbone (Darknet-19): leave backbone unset")
+        if self.network in DIRECT_NETWORKS and self.num_anchors != 1:
+            raise ValueError(f"{self.network} is anchor-free: leave anchors unset")
 
 
 class PoseHead(nn.Module):
-    """One 1x1 conv per level to A * (19 + C) channels, flattened and concatenated."""
+    """One 1x1 conv per level to A * (19 + C + D) channels, flattened and concatenated."""
 
-    def __init__(self, channels: tuple[int, ...], num_classes: int, num_anchors: int) -> None:
+    def __init__(
+        self, channels: tuple[int, ...], num_classes: int, num_anchors: int, num_direct: int = 0
+    ) -> None:
         super().__init__()
-        self.num_outputs = NUM_BOX_CHANNELS + num_classes
+        self.num_outputs = NUM_BOX_CHANNELS + num_classes + num_direct
+        self.num_direct = num_direct
         self.num_anchors = num_anchors
         self.convs = nn.ModuleList(
             nn.Conv2d(c, num_anchors * self.num_outputs, 1) for c in channels
@@ -77,11 +104,29 @@ class PoseHead(nn.Module):
         self._init_biases()
 
     def _init_biases(self) -> None:
-        prior_logit = float(torch.log(torch.tensor(_PRIOR / (1 - _PRIOR))))
+        prior_logit = float(torch.log(torch.tensor(PRIOR / (1 - PRIOR))))
         for conv in self.convs:
             bias = conv.bias.detach().view(self.num_anchors, self.num_outputs)
             bias.zero_()
-            bias[:, NUM_BOX_CHANNELS - 1 :] = prior_logit  # confidence and classes
+            classes_end = self.num_outputs - self.num_direct
+            bias[:, NUM_BOX_CHANNELS - 1 : classes_end] = prior_logit  # confidence, classes
+            if self.num_direct:
+                bias[:, classes_end:] = torch.tensor(DIRECT_BIAS)
+
+    def widened(self, value: torch.Tensor, own: torch.Tensor) -> torch.Tensor:
+        """A head conv tensor of a network without direct channels, made to fit this head.
+
+        ``value`` has A * (19 + C) output rows (weight or bias of one level's conv);
+        each anchor's rows are followed by the D direct rows of ``own``, this head's tensor.
+        Any other tensor (one that fits already, or does not fit at all) is returned as
+        it is.
+        """
+        A, outputs, kept = self.num_anchors, self.num_outputs, self.num_outputs - self.num_direct
+        if value.shape[1:] != own.shape[1:] or value.shape[0] != A * kept or kept == outputs:
+            return value
+        out = own.detach().clone().reshape(A, outputs, *own.shape[1:])
+        out[:, :kept] = value.reshape(A, kept, *value.shape[1:])
+        return out.reshape(own.shape)
 
     def forward(self, feats: list[torch.Tensor]) -> torch.Tensor:
         outputs = []
@@ -94,7 +139,7 @@ class PoseHead(nn.Module):
 
 
 class PoseNet(nn.Module):
-    """Backbone -> neck -> head. forward(images (B, 3, H, W) in [0, 1]) -> raw (B, N, 19 + C)."""
+    """Backbone -> neck -> head: images (B, 3, H, W) in [0, 1] -> raw (B, N, 19 + C + D)."""
 
     def __init__(self, config: NetworkConfig) -> None:
         super().__init__()
@@ -103,6 +148,9 @@ class PoseNet(nn.Module):
         if config.network == "yolo6d":
             self.backbone: nn.Module = Darknet19(width=width / SIZES["m"][0])
             self.neck: nn.Module = nn.Identity()
+        elif config.backbone == "densenet":
+            self.backbone = DenseNetBackbone(width, depth, neck_channels(width))
+            self.neck = _make_neck(config.network, self.backbone.channels, scaled_depth(3, depth))
         elif config.backbone == "cspdarknet":
             self.backbone = CSPDarknet(width, depth)
             self.neck = _make_neck(config.network, self.backbone.channels, scaled_depth(3, depth))
@@ -112,10 +160,30 @@ class PoseNet(nn.Module):
             )
             self.neck = _make_neck(config.network, self.backbone.channels, scaled_depth(3, depth))
         self.strides: tuple[int, ...] = self.backbone.strides
-        self.head = PoseHead(self.backbone.channels, config.num_classes, config.num_anchors)
+        channels = self.backbone.channels
+        self.magic_cube: MagicCubeNet | None = None
+        if config.network == "magiccube":
+            self.head: nn.Module = SubnetHead(channels, config.num_classes, width=channels[0])
+            self.magic_cube = MagicCubeNet(channels[1])
+        elif config.network == "smo":
+            self.head = SmoHead(channels, config.num_classes, width=channels[0])
+        else:
+            self.head = PoseHead(
+                channels, config.num_classes, config.num_anchors, config.num_direct
+            )
 
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
-        return self.head(self.neck(self.backbone(images)))
+    def forward(
+        self, images: torch.Tensor, auxiliary: bool = False
+    ) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+        """raw; with ``auxiliary`` (training), (raw, MagicCubeNet's L_M: 0 without it)."""
+        feats = self.backbone(images)
+        if not auxiliary:
+            return self.head(self.neck(feats))
+        if self.magic_cube is None:
+            raw = self.head(self.neck(feats))
+            return raw, raw.new_zeros(())
+        outputs, cube = self.neck(feats, sub_top=True)
+        return self.head(outputs), self.magic_cube(*cube)
 
 
 class ProjectedBackbone(nn.Module):
@@ -137,6 +205,8 @@ class ProjectedBackbone(nn.Module):
 
 
 def _make_neck(network: str, channels: tuple[int, int, int], depth: int) -> nn.Module:
+    """csp-pan: PAN; the others: BiFPN (slim for bislim, with vertical residuals for mfpn,
+    dense convs for csp-bifpn and magiccube)."""
     if network == "csp-pan":
         return PANNeck(channels, depth)
     return BiFPNNeck(channels, depth, slim=network == "bislim", vertical=network == "mfpn")

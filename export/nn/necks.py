@@ -6,6 +6,7 @@
   P5out = F(P5, down(P4out)). ``slim=True`` builds it from GSConv / VoVGSCSP (the
   BiSlim-neck); ``slim=False`` from dense convs and C3 (the csp-bifpn ablation);
   ``vertical=True`` adds MFPN-6D's vertical residuals (each output adds its input level).
+  MagicCubePose uses the dense one and reads its stride-16 maps (``sub_top``).
 * ``PANNeck``: YOLOv5's PAN with concatenation (the csp-pan ablation).
 """
 
@@ -45,16 +46,21 @@ class BiFPNNeck(nn.Module):
         self.vertical = vertical
         self.channels = channels
 
-    def forward(self, feats: list[torch.Tensor]) -> list[torch.Tensor]:
+    def forward(
+        self, feats: list[torch.Tensor], sub_top: bool = False
+    ) -> list[torch.Tensor] | tuple[list[torch.Tensor], tuple[torch.Tensor, ...]]:
+        """The out nodes [P3out, P4out, P5out]; with ``sub_top`` also the stride-16 maps
+        (P4 in, P4td, P4out) that MagicCubeNet compares."""
         p3, p4, p5 = feats
         p5_reduced = self.reduce5(p5)
         p4_td = self.node4td(self.fuse4td([p4, self.up(p5_reduced)]))
         p3_out = self.node3(self.fuse3([p3, self.up(self.reduce4(p4_td))]))
         p4_out = self.node4(self.fuse4([p4, p4_td, self.down3(p3_out)]))
         p5_out = self.node5(self.fuse5([p5_reduced, self.down4(p4_out)]))
+        outputs = [p3_out, p4_out, p5_out]
         if self.vertical:
-            return [p3_out + p3, p4_out + p4, p5_out + p5]
-        return [p3_out, p4_out, p5_out]
+            outputs = [p3_out + p3, p4_out + p4, p5_out + p5]
+        return (outputs, (p4, p4_td, p4_out)) if sub_top else outputs
 
 
 class PANNeck(nn.Module):

@@ -18,7 +18,13 @@ from ..estimator import PoseEstimator
 from ..model import BACKENDS, load_model
 from ..pnp import PNP_METHODS
 from ..synthetic import SYNTHETIC_K, synthetic_spec
-from .options import MAX_PER_CLASS_OPTION, PRECISION_OPTION, THREADS_OPTION, TTA_OPTION
+from .options import (
+    MAX_PER_CLASS_OPTION,
+    POSE_OPTION,
+    PRECISION_OPTION,
+    THREADS_OPTION,
+    TTA_OPTION,
+)
 
 
 @click.command()
@@ -67,10 +73,11 @@ from .options import MAX_PER_CLASS_OPTION, PRECISION_OPTION, THREADS_OPTION, TTA
     help="Also measure this CPU's dense-conv peak (fp32, or INT8 for a quantized model) "
     "and report the network's fraction of it (needs --gflops and the onnx package).",
 )
+@POSE_OPTION
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_class,
               backends, precision, postprocess_only, objects, size, gflops, peak,
-              as_json) -> None:  # fmt: skip
+              pose, as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
     Stages: preprocess (letterbox, HWC->CHW, /255), inference (the backend), postprocess
@@ -85,8 +92,9 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
         else:
             spec = synthetic_spec(10, (size, size))
         result = benchmark_postprocess(
-            spec, objects, warmup, runs, pnp_method=pnp_method, max_per_class=max_per_class
-        )
+            spec, objects, warmup, runs, pnp_method=pnp_method, max_per_class=max_per_class,
+            pose=pose,
+        )  # fmt: skip
     elif model is None:
         raise click.UsageError("MODEL is required unless --postprocess-only is given")
     else:
@@ -95,7 +103,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
         for backend in dict.fromkeys(backends):  # each once, in the order given
             estimator = PoseEstimator(
                 model, threads=threads, pnp=pnp_method, tta=tta, max_per_class=max_per_class,
-                backend=backend, precision=precision,
+                backend=backend, precision=precision, pose=pose,
             )  # fmt: skip
             if estimator.camera is None:  # any camera will do for timing
                 estimator.camera = SYNTHETIC_K

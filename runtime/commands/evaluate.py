@@ -40,7 +40,7 @@ from .options import MODEL_ARGUMENT, model_options, split_options, timing_summar
 @model_options
 def evaluate(model, bop_dir, split, split_file, targets, json_path, max_pixels, conf, iou,
              threads, pnp_method, refine, max_det, max_per_class, tta, backend,
-             precision) -> None:  # fmt: skip
+             precision, pose) -> None:  # fmt: skip
     """Score MODEL on BOP_DIR: 2D projection 5 px, ADD(-S) 0.1 d, 5cm5deg, recall.
 
     Each image is processed with its own camera from scene_camera.json. Metrics use the
@@ -54,7 +54,7 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, max_pixels, 
     target_list = evaluation.read_targets(targets) if targets else None
     estimator = PoseEstimator(
         model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision,
+        backend, precision, pose,
     )  # fmt: skip
     timings, failures = [], []
 

@@ -14,7 +14,8 @@ from .options import MODEL_ARGUMENT
 @MODEL_ARGUMENT
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
 def info(model, as_json) -> None:
-    """Describe MODEL: classes, input, strides, camera, training, size, opset."""
+    """Describe MODEL: classes, input, strides, format and direct pose channels, camera,
+    training, size, opset."""
     session, spec = load_model(model, threads=1)
     description = {
         "file": str(model),
@@ -26,6 +27,8 @@ def info(model, as_json) -> None:
         "strides": spec.strides,
         "anchors": spec.anchors,
         "pad_value": spec.pad_value,
+        "format": spec.format_version,
+        "direct_pose": spec.direct_pose,
         "classes": [
             {"name": n, "obj_id": o, "diameter_mm": round(float(d), 3), "symmetric": s}
             for n, o, d, s in zip(

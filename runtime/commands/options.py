@@ -15,6 +15,7 @@ from ..estimator import TTA_SHIFTS
 from ..model import BACKENDS, MAX_THREADS
 from ..openvino_backend import OPENVINO_PRECISIONS
 from ..pnp import PNP_METHODS
+from ..postprocess import DEFAULT_DIRECT_POSE, POSE_MODES
 
 TTA_OPTION = click.option(
     "--tta/--no-tta", default=False, show_default=True,
@@ -29,6 +30,12 @@ THREADS_OPTION = click.option(
 BACKEND_OPTION = click.option(
     "--backend", type=click.Choice(BACKENDS), default="onnxruntime", show_default=True,
     help='Inference engine (openvino: pip install "bislim6d[openvino]").',
+)  # fmt: skip
+POSE_OPTION = click.option(
+    "--pose", type=click.Choice(POSE_MODES), default=None,
+    help="Pose from: pnp (the keypoints), direct (the direct pose channels), fused (PnP "
+    f"rotation, direct depth) [default: pnp; {DEFAULT_DIRECT_POSE} for models with direct "
+    "channels].",
 )  # fmt: skip
 PRECISION_OPTION = click.option(
     "--precision", type=click.Choice(OPENVINO_PRECISIONS), default="f32", show_default=True,
@@ -55,7 +62,7 @@ class Probability(click.ParamType):
 
 def model_options(command: Callable) -> Callable:
     """--conf, --iou, --threads, --pnp, --refine, --max-det, --max-per-class, --tta,
-    --backend, --precision."""
+    --backend, --precision, --pose."""
     decorators = [
         click.option("--conf", default=DEFAULT_CONF, show_default=True, type=Probability(),
                      help="Class-specific score threshold."),
@@ -72,6 +79,7 @@ def model_options(command: Callable) -> Callable:
         TTA_OPTION,
         BACKEND_OPTION,
         PRECISION_OPTION,
+        POSE_OPTION,
     ]  # fmt: skip
     for decorator in reversed(decorators):
         command = decorator(command)

@@ -65,7 +65,7 @@ from .predict_outputs import PredictOutputs
 @model_options
 def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose,
             max_pixels, conf, iou, threads, pnp_method, refine, max_det, max_per_class,
-            tta, backend, precision) -> None:  # fmt: skip
+            tta, backend, precision, pose) -> None:  # fmt: skip
     """Estimate poses in SOURCE: an image, a folder, a quoted glob or a video.
 
     Writes annotated images, one JSON per image (json/NAME.EXT.json) and a BOP results
@@ -78,7 +78,7 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
     inputs = Source(source, recursive, max_pixels)
     estimator = PoseEstimator(
         model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision,
+        backend, precision, pose,
     )  # fmt: skip
     cameras = ImageCameras(estimator.camera, load_camera(camera) if camera else None)
     if not cameras.available_for(inputs.files):

@@ -10,6 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from bislim6d.export.nn.model import NETWORKS
+
 SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
 
 
@@ -24,11 +26,11 @@ def test_model_table(tmp_path):
     run_script("model_table.py", "--out", str(tmp_path), "--sizes", "64", "96")
     record = json.loads((tmp_path / "model_table.json").read_text())
     rows = {(r["network"], r["size"]): r for r in record["rows"]}
-    assert len(rows) == 15  # 5 networks x 3 sizes
+    assert len(rows) == 3 * len(NETWORKS)  # every network at 3 sizes
     nano = rows[("bislim", "n")]
     assert 0 < nano["gflops"]["64"] < nano["gflops"]["96"]
     assert rows[("bislim", "s")]["params"] > nano["params"]
-    assert (tmp_path / "model_table.md").read_text().count("\n| ") == 16  # header + 15
+    assert (tmp_path / "model_table.md").read_text().count("\n| ") == 1 + len(rows)  # + header
 
 
 def test_speed_quick_writes_a_table(tmp_path):

@@ -8,7 +8,12 @@ import pytest
 import torch
 from click.testing import CliRunner
 
-from bislim6d.export.checkpoint import load_checkpoint, model_from_checkpoint, save_checkpoint
+from bislim6d.export.checkpoint import (
+    load_checkpoint,
+    load_checkpoint_weights,
+    model_from_checkpoint,
+    save_checkpoint,
+)
 from bislim6d.export.cli import average
 from bislim6d.export.config import load_config
 from bislim6d.export.nn.model import PoseNet
@@ -75,3 +80,20 @@ def test_average_with_batchnorm_statistics_needs_the_training_data(tmp_path: Pat
     result = CliRunner().invoke(average, args)
     assert result.exit_code != 0 and str(tmp_path) in result.output, result.output
     assert "Traceback" not in result.output and not out.exists()
+
+
+def test_a_keypoints_only_checkpoint_starts_a_network_with_direct_channels(
+    tmp_path: Path,
+) -> None:
+    path = _checkpoint(tmp_path, "plain", seed=3)
+    plain = model_from_checkpoint(load_checkpoint(path))
+    config = load_config(tmp_path / "plain.yaml", ["direct_pose=true"])
+    direct = PoseNet(config.network_config())
+    fresh = direct.head.convs[0].bias[-7:].detach().clone()
+    load_checkpoint_weights(direct, path)
+    images = torch.rand(2, 3, 64, 64)
+    with torch.no_grad():
+        kept, widened = plain(images), direct.eval()(images)
+    assert widened.shape[2] == kept.shape[2] + 7
+    assert torch.allclose(widened[..., : kept.shape[2]], kept, atol=1e-5)
+    assert torch.equal(direct.head.convs[0].bias[-7:], fresh), "direct channels stay initial"

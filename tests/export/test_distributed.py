@@ -92,8 +92,9 @@ class _PerProcessBatches(torch.nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, images: torch.Tensor) -> torch.Tensor:
-        return torch.cat([self.model(share) for share in images.chunk(WORLD)])
+    def forward(self, images: torch.Tensor, auxiliary: bool = False):
+        raw = torch.cat([self.model(share) for share in images.chunk(WORLD)])
+        return (raw, raw.new_zeros(())) if auxiliary else raw
 
 
 class _OneProcessAsTwo(Trainer):
@@ -104,7 +105,7 @@ class _OneProcessAsTwo(Trainer):
     def _network(self) -> torch.nn.Module:
         return _PerProcessBatches(self.model)
 
-    def train_step(self, images, keypoints, classes, step):
+    def train_step(self, images, keypoints, classes, direct, step):
         whole = self.loss
 
         def per_share(raw, targets, epoch):
@@ -117,7 +118,7 @@ class _OneProcessAsTwo(Trainer):
 
         self.loss = per_share
         try:
-            return super().train_step(images, keypoints, classes, step)
+            return super().train_step(images, keypoints, classes, direct, step)
         finally:
             self.loss = whole
 
@@ -131,6 +132,7 @@ def _share(targets: Targets, rank: int, share: int) -> Targets:
         targets.predictor[keep],
         targets.keypoints[keep],
         targets.class_id[keep],
+        targets.direct[keep],
     )
 
 

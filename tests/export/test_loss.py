@@ -11,10 +11,12 @@ import torch
 from bislim6d.export.decode import predictor_grid
 from bislim6d.export.loss import (
     LossConfig,
+    ObjectShapes,
     PoseLoss,
     box_iou_terms,
     distance_confidence,
     face_iou,
+    rotation_loss,
 )
 from bislim6d.export.targets import Targets
 
@@ -107,3 +109,39 @@ def test_gradients_reach_the_keypoints() -> None:
     total, _ = PoseLoss(LossConfig(), grid, (32, 32))(raw, targets)
     total.backward()
     assert raw.grad[0, 5, 2:18].abs().sum() > 0
+
+
+def _box_corners() -> torch.Tensor:
+    """(1, 8, 3) corners of a 0.2 x 0.4 x 0.6 box about its centre (diameters)."""
+    half = torch.tensor([0.1, 0.2, 0.3])
+    signs = torch.tensor([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    return (signs * half)[None].float()
+
+
+def test_rotation_loss_takes_the_nearest_corner_for_symmetric_objects() -> None:
+    half_turn = torch.diag(torch.tensor([-1.0, -1.0, 1.0]))[None]  # maps the box onto itself
+    identity = torch.eye(3)[None]
+    corners = _box_corners()
+    assert rotation_loss(identity, identity, corners, torch.tensor([False])).item() == 0.0
+    own = rotation_loss(half_turn, identity, corners, torch.tensor([False])).item()
+    nearest = rotation_loss(half_turn, identity, corners, torch.tensor([True])).item()
+    # corner (x, y, z) lands on (-x, -y, z): 2 * |(0.1, 0.2)| away from its own place
+    assert own == pytest.approx(2 * math.hypot(0.1, 0.2), rel=1e-6)
+    assert nearest == pytest.approx(0.0, abs=1e-7)
+
+
+def test_direct_terms_by_hand() -> None:
+    raw, targets, grid = _one_positive_case("ploss")
+    direct = torch.tensor([[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.5]])
+    targets.direct = direct.clone()
+    raw = torch.cat([raw, torch.zeros(1, raw.shape[1], 7)], dim=2)
+    raw[0, targets.predictor[0], -7:] = direct[0]
+    raw[0, targets.predictor[0], -1] += 0.1  # log-depth 0.1 too large: 10.5 % too far
+    shapes = ObjectShapes(torch.cat([_box_corners()] * 2), torch.tensor([False, False]))
+    loss = PoseLoss(LossConfig(), grid, (32, 32), shapes, num_direct=7)
+    _, terms = loss(raw, targets)
+    assert terms["depth"] == pytest.approx(0.1, rel=1e-5)
+    assert terms["rot"] == pytest.approx(0.0, abs=1e-6)
+    # the 6 rotation numbers need not be orthonormal: a scaled first column is the same
+    raw[0, targets.predictor[0], -7] = 3.0
+    assert loss(raw, targets)[1]["rot"] == pytest.approx(0.0, abs=1e-6)

@@ -72,6 +72,19 @@ def test_loaded_weights_compute_what_the_onnx_model_computes(exported) -> None:
     np.testing.assert_allclose(_raw(net, images), _onnx_raw(onnx_path, images), atol=1e-4)
 
 
+def test_a_keypoints_only_model_fills_the_keypoint_channels_of_a_direct_network(
+    exported,
+) -> None:
+    config_path, onnx_path = exported
+    net = PoseNet(load_config(config_path, ("direct_pose=true",)).network_config()).eval()
+    load_onnx_weights(net, onnx_path)
+    images = _images(4)
+    reference = _onnx_raw(onnx_path, images)
+    raw = _raw(net, images)
+    assert raw.shape[2] == reference.shape[2] + 7
+    np.testing.assert_allclose(raw[..., : reference.shape[2]], reference, atol=1e-4)
+
+
 def test_recalibrated_batchnorms_match_in_train_mode_and_keep_eval_outputs(exported) -> None:
     config_path, onnx_path = exported
     net = PoseNet(load_config(config_path).network_config())

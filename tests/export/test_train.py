@@ -13,6 +13,7 @@ from click.testing import CliRunner
 from bislim6d.export.cli import export, train
 from bislim6d.export.config import load_config
 from bislim6d.export.train import Trainer, training_dataset
+from bislim6d.runtime.direct import decode_direct
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import box_keypoints, project
@@ -48,8 +49,11 @@ def cube_root(tmp_path_factory) -> tuple[Path, list]:
 
 
 def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_path) -> None:
+    """The keypoints (PnP) and the direct pose channels, trained together, both recover
+    the training poses."""
     root, poses = cube_root
     overrides = (
+        "direct_pose=true",
         *NO_AUGMENT,
         "schedule.epochs=1",
         "schedule.epoch_size=2400",
@@ -66,7 +70,7 @@ def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_
     assert result.exit_code == 0, result.output
     result = CliRunner().invoke(export, [str(tmp_path / "run" / "last.pt")])
     assert result.exit_code == 0, result.output
-    estimator = PoseEstimator(tmp_path / "run" / "cube.onnx", camera=K, conf=0.3)
+    estimator = PoseEstimator(tmp_path / "run" / "cube.onnx", camera=K, conf=0.3, pose="pnp")
     corners = box_keypoints(np.full(3, -SIZE_MM / 2), np.full(3, SIZE_MM))
     found = [
         estimator(read_image(root / "train" / "000000" / "rgb" / f"{i:06d}.png"))
@@ -88,6 +92,30 @@ def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_
         assert d.pose_ok
         assert rotation_error_deg(d.R, R) < 15
         assert np.linalg.norm(d.t - t) < 0.1 * np.linalg.norm(t)
+    direct = PoseEstimator(tmp_path / "run" / "cube.onnx", camera=K, conf=0.3, pose="direct")
+    for i, (R, t) in enumerate(poses):
+        d = direct(read_image(root / "train" / "000000" / "rgb" / f"{i:06d}.png"))[0]
+        assert rotation_error_deg(d.R, R) < 15
+        assert abs(d.t[2] - t[2]) < 0.05 * t[2]
+
+
+def test_direct_targets_are_the_poses_of_the_training_views(cube_root, tmp_path) -> None:
+    root, poses = cube_root
+    plain = training_dataset(load_config(_config(root, tmp_path), NO_AUGMENT))
+    zoom = [*NO_AUGMENT[:1], "augment.scale=[1.5, 1.5]", *NO_AUGMENT[2:]]
+    zoomed = training_dataset(load_config(_config(root, tmp_path), zoom))
+    for index, (R, t) in enumerate(poses):
+        _, keypoints, _, direct = plain[index]
+        R_direct, t_direct = decode_direct(
+            direct.astype(np.float64), keypoints[:, 0].astype(np.float64), np.zeros((1, 3)), K
+        )  # the cube's keypoint-0 centre is its model origin
+        assert rotation_error_deg(R_direct[0], R) < 0.01
+        np.testing.assert_allclose(t_direct[0], t, atol=0.05)
+        # A zoom about the principal point scales f and the object alike: only the depth
+        # channel changes, by -log(1.5); the allocentric rotation stays.
+        zoomed_direct = zoomed[index][3]
+        np.testing.assert_allclose(zoomed_direct[:, :6], direct[:, :6], atol=1e-6)
+        np.testing.assert_allclose(zoomed_direct[:, 6], direct[:, 6] - np.log(1.5), atol=1e-5)
 
 
 def test_resume_continues_exactly_like_an_uninterrupted_run(cube_root, tmp_path) -> None:
@@ -165,8 +193,8 @@ def test_cropped_training_samples_are_windows_of_the_whole_input(cube_root, tmp_
     whole = training_dataset(_lite_config(root, tmp_path))
     cropped = training_dataset(_lite_config(root, tmp_path, "crop_size=[96, 64]"))
     for index in range(len(whole)):
-        image, keypoints, _ = whole[index]
-        window, window_keypoints, _ = cropped[index]
+        image, keypoints, _, direct = whole[index]
+        window, window_keypoints, _, window_direct = cropped[index]
         assert window.shape == (3, 96, 64)
         offset = keypoints[0, 0] - window_keypoints[0, 0]  # where the window was cut
         assert np.allclose(keypoints - offset, window_keypoints, atol=1e-4)
@@ -175,6 +203,7 @@ def test_cropped_training_samples_are_windows_of_the_whole_input(cube_root, tmp_
         inside = window_keypoints[0, 0]
         assert 0 <= inside[0] < 64 and 0 <= inside[1] < 96, "the window holds the object"
         assert torch.equal(window, image[:, y : y + 96, x : x + 64])
+        assert np.array_equal(direct, window_direct), "a window keeps the direct pose"
 
 
 def test_a_run_stopped_within_an_epoch_resumes_exactly(cube_root, tmp_path) -> None:

@@ -37,9 +37,11 @@ def predictor_row(spec: ModelSpec, level: int, row: int, col: int, anchor: int =
 
 
 def encode_at(
-    spec, raw, level, row, col, keypoints, class_id, anchor=0, conf_logit=OBJECT_CONF_LOGIT
-):
-    """Write keypoints (9, 2) input px of one object into predictor (level, row, col, anchor)."""
+    spec, raw, level, row, col, keypoints, class_id, anchor=0, conf_logit=OBJECT_CONF_LOGIT,
+    direct=None,
+):  # fmt: skip
+    """Write keypoints (9, 2) input px of one object into predictor (level, row, col, anchor),
+    and its direct channels (D,) when given."""
     stride = spec.strides[level]
     aw, ah = (
         (1.0, 1.0) if spec.anchors is None else np.asarray(spec.anchors[level][anchor]) / stride
@@ -52,8 +54,10 @@ def encode_at(
     raw[r, 0], raw[r, 1] = np.log(px / (1 - px)), np.log(py / (1 - py))
     raw[r, 2:18:2], raw[r, 3:18:2] = gx[1:] / aw, gy[1:] / ah  # corners: x = (r aw + cx) s
     raw[r, 18] = conf_logit
-    raw[r, 19:] = -10.0
+    raw[r, 19 : 19 + spec.num_classes] = -10.0
     raw[r, 19 + class_id] = 10.0
+    if direct is not None:
+        raw[r, 19 + spec.num_classes :] = direct
     return r
 
 

@@ -13,11 +13,14 @@ import pytest
 from click.testing import CliRunner
 
 from bislim6d.runtime.cli import cli
+from bislim6d.runtime.errors import OptionError
 from bislim6d.runtime.keypoints import project
 from bislim6d.runtime.letterbox import Letterbox
 
 from .bop_fixture import write_bop_dataset
 from .helpers import constant_model, encode_objects, make_spec
+from .test_direct import K as DIRECT_K
+from .test_direct import scene as direct_scene
 
 K = np.array([[500.0, 0, 160.0], [0, 500.0, 120.0], [0, 0, 1]])
 R = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])
@@ -216,3 +219,21 @@ def test_labels_exist_ok_removes_an_earlier_runs_label_files_only(tmp_path):
     assert "removed 1 label file of an earlier run" in result.output
     assert not stale.exists() and notes.read_text() == "mine"
     assert (out / "000001" / "000000.txt").is_file()
+
+
+def test_pose_modes_on_the_command_line(tmp_path):
+    spec, raw, _, R_true, t_true = direct_scene(2)
+    spec.camera_matrix = DIRECT_K
+    model = constant_model(tmp_path / "direct.onnx", spec, raw)
+    image = tmp_path / "frame.png"
+    cv2.imwrite(str(image), np.zeros((480, 640, 3), np.uint8))
+    for pose in ("pnp", "direct", "fused"):
+        out = tmp_path / pose
+        result = run("predict", model, image, "--out", out, "--pose", pose, "--no-save-images")
+        assert result.exit_code == 0, result.output
+        (detection,) = json.loads((out / "json" / "frame.png.json").read_text())["detections"]
+        np.testing.assert_allclose(detection["t"], t_true, atol=0.5)
+    assert json.loads(run("info", model, "--json").output)["format"] == 2
+    result = run("predict", one_object_model(tmp_path / "v1.onnx"), image, "--pose", "direct")
+    assert isinstance(result.exception, OptionError)  # main() prints it as one "Error:" line
+    assert "needs a model with direct pose channels" in str(result.exception)

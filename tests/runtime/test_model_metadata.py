@@ -6,7 +6,7 @@ import numpy as np
 import onnx
 import pytest
 
-from bislim6d.runtime.contract import ModelSpec
+from bislim6d.runtime.contract import DIRECT_POSE, ModelSpec
 from bislim6d.runtime.errors import ModelFormatError
 from bislim6d.runtime.metadata import FIELDS
 from bislim6d.runtime.model import load_model
@@ -72,7 +72,7 @@ def refused(values: dict[str, str]) -> str:
         ("anchors", '"yolo"', "anchors"),
         ("anchors", "[[], [], []]", "anchors"),
         ("bislim6d_format", '"v1"', "bislim6d_format"),
-        ("bislim6d_format", "2", "bislim6d_format"),
+        ("bislim6d_format", "3", "bislim6d_format"),
         ("bislim6d_format", "true", "bislim6d_format"),
         ("bislim6d_format", "v1", "bislim6d_format"),
         ("training", DEEP, "nested too deeply"),
@@ -119,7 +119,31 @@ def test_format_version_as_number_or_string_is_read():
 
 def test_format_message_says_what_is_read():
     message = refused(metadata(bislim6d_format='"v1"'))
-    assert '"v1"' in message and "the JSON number 1" in message
+    assert '"v1"' in message and "formats 1, 2" in message
+
+
+def test_a_keypoints_only_model_is_written_as_format_1():
+    values = make_spec(2, input_size=(64, 64)).to_metadata()
+    assert values["bislim6d_format"] == "1" and "direct_pose" not in values
+
+
+def test_a_model_with_direct_channels_is_format_2_with_7_more_channels():
+    spec = make_spec(2, input_size=(64, 64))
+    spec.direct_pose = DIRECT_POSE
+    values = spec.to_metadata()
+    assert values["bislim6d_format"] == "2"
+    read = ModelSpec.from_metadata(values)
+    assert read.direct_pose == DIRECT_POSE and read.num_channels == 19 + 2 + 7
+
+
+def test_direct_channels_in_a_format_1_file_are_refused():
+    message = refused(metadata(bislim6d_format="1", direct_pose=json.dumps(DIRECT_POSE)))
+    assert "direct_pose needs bislim6d_format 2" in message
+
+
+def test_an_unknown_direct_pose_encoding_is_refused():
+    message = refused(metadata(bislim6d_format="2", direct_pose='"quaternion"'))
+    assert "direct_pose 'quaternion'" in message
 
 
 def test_same_anchor_count_per_stride_is_accepted():

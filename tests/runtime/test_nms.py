@@ -31,6 +31,14 @@ def test_overlapping_candidates_fuse_as_confidence_weighted_mean():
     np.testing.assert_allclose(out.keypoints[0], expected)
 
 
+def test_direct_channels_fuse_with_the_keypoints_weights():
+    kps = [square(100, 100, jitter=2, seed=s) for s in range(2)]
+    direct = np.array([[1.0, 0, 0, 0, 1, 0, 0.4], [0.0, 1, 0, 1, 0, 0, 0.7]])
+    fused = Candidates(np.stack(kps), np.array([0.75, 0.25]), np.array([0, 0]), direct)
+    out = weighted_nms(fused, iou=0.5)
+    np.testing.assert_allclose(out.direct[0], 0.75 * direct[0] + 0.25 * direct[1])
+
+
 def test_separated_objects_stay_separate():
     kps = [square(0, 0), square(1, 1), square(200, 200), square(201, 199)]
     out = weighted_nms(candidates(kps, [0.9, 0.8, 0.7, 0.95], [0] * 4), iou=0.5)

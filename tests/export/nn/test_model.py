@@ -8,7 +8,7 @@ import torch
 
 from bislim6d.export.nn.model import NETWORKS, SIZES, NetworkConfig, PoseNet, count_parameters
 from bislim6d.export.onnx_export import export_onnx, run_onnx
-from bislim6d.runtime.contract import ModelSpec
+from bislim6d.runtime.contract import DIRECT_POSE, ModelSpec
 from bislim6d.runtime.estimator import PoseEstimator
 
 NUM_CLASSES = 3
@@ -24,6 +24,7 @@ def _spec(model: PoseNet, input_size: tuple[int, int], anchors=None) -> ModelSpe
         input_size=input_size,
         strides=list(model.strides),
         anchors=anchors,
+        direct_pose=DIRECT_POSE if model.config.num_direct else None,
     )
 
 
@@ -35,7 +36,7 @@ def test_forward_shapes_at_two_input_sizes(network: str, size: str) -> None:
         with torch.no_grad():
             raw = model(torch.zeros(2, 3, H, W))
         expected = sum((H // s) * (W // s) for s in model.strides)
-        assert raw.shape == (2, expected, 19 + NUM_CLASSES)
+        assert raw.shape == (2, expected, 19 + NUM_CLASSES + model.config.num_direct)
         assert torch.isfinite(raw).all()
 
 
