@@ -28,7 +28,7 @@ from .nms import box_iou
 from .ply import read_ply
 
 CRITERIA = ("proj_5px", "add_s_01d", "5cm5deg")
-ERRORS = ("proj_px", "add_s_mm", "rot_deg", "trans_mm")
+ERRORS = ("proj_px", "add_s_mm", "rot_deg", "trans_mm", "depth_pct")
 MAX_METRIC_POINTS = 20000  # meshes with more vertices are subsampled (every k-th vertex)
 
 FrameKey = tuple[int, int]  # (scene_id, im_id)
@@ -148,17 +148,20 @@ class EvaluationReport:
         """A plain-text table: one row per object (rates in percent, then median errors), then
         the mean over objects of the rates."""
         header = f"{'object':<14}{'n':>5}{'recall':>8}{'2D5px':>8}{'ADD(-S)':>9}{'5cm5deg':>9}"
-        header += f"{'proj px':>9}{'ADD mm':>9}{'rot deg':>9}{'t mm':>8}"
+        header += f"{'proj px':>9}{'ADD mm':>9}{'rot deg':>9}{'t mm':>8}{'z %':>7}"
         lines = [header]
         for obj, s in self.per_object.items():
             rates = _columns([100 * s.rates[c] for c in CRITERIA], (8, 9, 9))
-            errs = _columns([s.median_errors[e] for e in ERRORS], (9, 9, 9, 8))
+            errs = _columns([s.median_errors[e] for e in ERRORS], (9, 9, 9, 8, 7))
             name = self.names.get(obj, str(obj))[:13]
             lines.append(f"{name:<14}{s.instances:>5}{100 * s.recall:>8.1f}{rates}{errs}")
         m = self.mean
         rates = _columns([100 * m[c] for c in CRITERIA], (8, 9, 9))
         lines.append(f"{'mean':<14}{self.pooled.instances:>5}{100 * m['recall']:>8.1f}{rates}")
-        lines.append("(proj px, ADD mm, rot deg, t mm: medians over the instances with a pose)")
+        lines.append(
+            "(proj px, ADD mm, rot deg, t mm, z % (depth error): medians over the instances "
+            "with a pose)"
+        )
         return "\n".join(lines)
 
 

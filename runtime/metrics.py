@@ -90,13 +90,21 @@ def translation_error_mm(t_est: np.ndarray, t_gt: np.ndarray) -> float:
     return float(np.linalg.norm(np.reshape(t_est, 3) - np.reshape(t_gt, 3)))
 
 
+def depth_error_percent(t_est: np.ndarray, t_gt: np.ndarray) -> float:
+    """|z_est - z_gt| / z_gt in percent, z the translations' depth (t: (3,) mm)."""
+    z_gt = float(np.reshape(t_gt, 3)[2])
+    return 100.0 * abs(float(np.reshape(t_est, 3)[2]) - z_gt) / z_gt
+
+
 def pose_errors(points, R_est, t_est, R_gt, t_gt, K, symmetric: bool) -> dict[str, float]:
-    """All errors of one estimate: ``proj_px``, ``add_s_mm``, ``rot_deg``, ``trans_mm``."""
+    """All errors of one estimate: ``proj_px``, ``add_s_mm``, ``rot_deg``, ``trans_mm``,
+    ``depth_pct``."""
     return {
         "proj_px": projection_error(points, R_est, t_est, R_gt, t_gt, K),
         "add_s_mm": add_s_error(points, R_est, t_est, R_gt, t_gt, symmetric),
         "rot_deg": rotation_error_deg(R_est, R_gt),
         "trans_mm": translation_error_mm(t_est, t_gt),
+        "depth_pct": depth_error_percent(t_est, t_gt),
     }
 
 

@@ -77,9 +77,8 @@ def test_a_far_away_detection_still_matches_but_fails(tmp_path):
 
 def test_summary_errors_are_medians_over_posed_instances():
     def result(trans_mm: float | None) -> InstanceResult:
-        errors = (
-            None if trans_mm is None else dict.fromkeys(["proj_px", "add_s_mm", "rot_deg"], 0.0)
-        )
+        others = ["proj_px", "add_s_mm", "rot_deg", "depth_pct"]
+        errors = None if trans_mm is None else dict.fromkeys(others, 0.0)
         if errors is not None:
             errors["trans_mm"] = trans_mm
         return InstanceResult(1, 0, 10, 0, detected=True, errors=errors)

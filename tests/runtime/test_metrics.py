@@ -100,3 +100,9 @@ def test_thresholds(shift, angle, expected):
     correct = metrics.pose_correct(errors, diameter=100.0)  # ADD threshold 10 mm
     for key, value in expected.items():
         assert correct[key] == value, (key, errors)
+
+
+def test_depth_error_is_relative_to_the_true_depth():
+    t_gt = np.array([100.0, -50.0, 800.0])
+    assert np.isclose(metrics.depth_error_percent(t_gt + [30.0, 40.0, -80.0], t_gt), 10.0)
+    assert metrics.depth_error_percent(t_gt, t_gt) == 0.0
