@@ -118,10 +118,13 @@ def recalibrate_batchnorm(model: nn.Module, images: torch.Tensor, batch: int = 4
 
 
 def silence_heads(model: PoseNet, factor: float = 1e-3) -> None:
-    """Scale the head convs' weights so that every output stays near its prior (no detections)."""
+    """Scale the head's output convs' weights so that every output stays near its prior
+    (no detections). Output convs are the head's convs with a bias (its Conv-BN blocks
+    have none), in every head kind."""
     with torch.no_grad():
-        for conv in model.head.convs:
-            conv.weight.mul_(factor)
+        for conv in model.head.modules():
+            if isinstance(conv, nn.Conv2d) and conv.bias is not None:
+                conv.weight.mul_(factor)
 
 
 def untrained_model(
