@@ -65,7 +65,9 @@ def load_onnx_weights(model: PoseNet, path: str | Path) -> None:
     model.load_state_dict(state)
 
 
-def _widen_head_weights(model: PoseNet, weights: dict[str, np.ndarray], proto) -> None:
+def _widen_head_weights(
+    model: PoseNet, weights: dict[str, np.ndarray], proto: onnx.ModelProto
+) -> None:
     """Give a keypoints-only file's head convs the network's direct channels, in place."""
     for node in proto.graph.node:
         module = _module_name(node.name) if node.op_type == "Conv" else ""

@@ -1,0 +1,41 @@
+# MagicCubePose (paper 002) for the 8 LM-O objects: EfficientNet-Lite0 (ImageNet),
+# BiFPN, task subnetworks and MagicCubeNet's training loss.
+# Issue 19's row of this network, with the data, windows and schedule of
+# configs/lmo_lite0_n.yaml.
+# Not run yet (2026-12-17): no CPU time was left for it; to make its row, train it for
+# the CPU minutes of the bislim rows and run python benchmarks/pose_modes.py on its export.
+name: lmo_magiccube_n
+network: magiccube
+size: n
+backbone: efficientnet-lite0
+input_size: [480, 640]      # (H, W): 640x480 images at scale 1
+crop_size: [320, 320]       # training windows at that scale, around a random object
+class_names: [ape, can, cat, driller, duck, eggbox, glue, holepuncher]
+obj_ids: [1, 5, 6, 8, 9, 10, 11, 12]
+data:
+  train:
+    - {root: ../../data_synth/lmo_table, weight: 0.5}
+    - {root: ../../shared/data/lmo, split: test, split_file: ../../shared/data/lmo/splits/train_blocks.txt, weight: 0.5}
+  val: {root: ../../shared/data/lmo, split: test, split_file: ../../shared/data/lmo/splits/val_blocks.txt}
+  occluders: ../../shared/data/backgrounds
+  min_visib: 0.1
+augment:
+  rotation_deg: 15
+  tilt_deg: 8
+  scale: [0.75, 1.35]
+  shift: 0.15
+loss:
+  kind: ploss
+schedule:
+  epochs: 32
+  epoch_size: 512
+  batch_size: 8
+  optimizer: adamw
+  lr: 0.001
+  freeze_blocks: 6
+  warmup_epochs: 1
+  ema_decay: 0.999
+  workers: 1
+  threads: 1
+  val_every: 4
+out: runs/train
