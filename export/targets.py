@@ -41,11 +41,7 @@ class Targets:
     predictor: torch.Tensor
     keypoints: torch.Tensor
     class_id: torch.Tensor
-    direct: torch.Tensor | None = None
-
-    def __post_init__(self) -> None:
-        if self.direct is None:
-            self.direct = torch.zeros(len(self.predictor), NUM_DIRECT_CHANNELS)
+    direct: torch.Tensor
 
     def __len__(self) -> int:
         return int(self.predictor.numel())

@@ -78,18 +78,14 @@ class Candidates:
             post-processor maps them to original image pixels).
         scores: (M,) float64 class-specific score (confidence x class probability).
         class_ids: (M,) int64 class index into the model's classes.
-        direct: (M, D) float64 direct pose channels (D = 0, the default, for a
-            keypoints-only model; ``direct.py`` says what they mean).
+        direct: (M, D) float64 direct pose channels (D = 0 for a keypoints-only model;
+            ``direct.py`` says what they mean).
     """
 
     keypoints: np.ndarray
     scores: np.ndarray
     class_ids: np.ndarray
-    direct: np.ndarray = None  # type: ignore[assignment]  # set in __post_init__
-
-    def __post_init__(self) -> None:
-        if self.direct is None:
-            self.direct = np.zeros((len(self.scores), 0))
+    direct: np.ndarray
 
     def __len__(self) -> int:
         return len(self.scores)

@@ -71,6 +71,12 @@ def focal_length(K: np.ndarray) -> float:
     return 0.5 * float(K[0, 0] + K[1, 1])
 
 
+def direct_depth(direct: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(M,) mm depth of the keypoint-0 centres from direct channels (M, 7) whose depth
+    channel is log(z / f) for the focal length of K (3, 3)."""
+    return np.exp(direct[:, DEPTH_CHANNEL]) * focal_length(K)
+
+
 def decode_direct(
     direct: np.ndarray, centres_px: np.ndarray, centres_mm: np.ndarray, K: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -86,7 +92,7 @@ def decode_direct(
     Returns:
         R (M, 3, 3) and t (M, 3) mm, model -> camera.
     """
-    z = np.exp(direct[:, DEPTH_CHANNEL]) * focal_length(K)
+    z = direct_depth(direct, K)
     pixels = np.concatenate([centres_px, np.ones((len(centres_px), 1))], axis=1)
     rays = np.linalg.solve(K, pixels.T).T
     centres_cam = rays / rays[:, 2:3] * z[:, None]

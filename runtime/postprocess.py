@@ -17,7 +17,7 @@ from . import checks
 from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, ModelSpec
 from .decode import Candidates, decode, grid_tables
 from .detection import Detection
-from .direct import DEPTH_CHANNEL, decode_direct, with_depth
+from .direct import DEPTH_CHANNEL, decode_direct, direct_depth, with_depth
 from .errors import OptionError
 from .letterbox import Letterbox
 from .nms import keypoint_boxes, weighted_nms
@@ -139,7 +139,8 @@ class PostProcessor:
         direct = [Pose(*pose) for pose in zip(R, t, finite.tolist(), strict=True)]
         if self.pose == "direct":
             return direct
-        return [_fused(*row) for row in zip(pnp, direct, centres_mm, strict=True)]
+        depths = direct_depth(fused.direct, K)
+        return [_fused(*row) for row in zip(pnp, direct, depths, centres_mm, strict=True)]
 
     def _pnp(self, keypoints: np.ndarray, class_id: int, K: np.ndarray) -> Pose:
         return self.pnp(self.spec.keypoints_3d[class_id], keypoints, K)
@@ -157,13 +158,12 @@ class PostProcessor:
         return Candidates(keypoints, found.scores, found.class_ids, found.direct)
 
 
-def _fused(pnp: Pose, direct: Pose, centre_mm: np.ndarray) -> Pose:
-    """PnP's rotation and centre ray with the direct pose's centre depth; either pose
+def _fused(pnp: Pose, direct: Pose, depth_mm: float, centre_mm: np.ndarray) -> Pose:
+    """PnP's rotation and centre ray with the direct depth of the centre; either pose
     alone where the other failed. centre_mm: (3,) the keypoint-0 centre, model frame."""
     if not (pnp.ok and direct.ok):
         return pnp if pnp.ok else direct
-    depth = float((direct.R @ centre_mm + direct.t)[2])
-    return Pose(pnp.R, with_depth(pnp.R, pnp.t, centre_mm, depth), True)
+    return Pose(pnp.R, with_depth(pnp.R, pnp.t, centre_mm, float(depth_mm)), True)
 
 
 def _pose_mode(pose: str | None, spec: ModelSpec) -> str:

@@ -34,7 +34,7 @@ from .blocks import Conv
 from .densenet import DenseNetBackbone
 from .efficientnet import BACKBONE_VARIANTS, EfficientNetLite, neck_channels
 from .necks import BiFPNNeck, PANNeck
-from .subnets import DIRECT_BIAS, PRIOR, MagicCubeNet, SmoHead, SubnetHead
+from .subnets import DIRECT_BIAS, PRIOR_LOGIT, MagicCubeNet, SmoHead, SubnetHead
 
 #: size name -> (width multiplier, depth multiplier), YOLOv5 conventions.
 SIZES: dict[str, tuple[float, float]] = {"n": (0.25, 0.33), "s": (0.5, 0.33), "m": (0.75, 0.67)}
@@ -104,12 +104,11 @@ class PoseHead(nn.Module):
         self._init_biases()
 
     def _init_biases(self) -> None:
-        prior_logit = float(torch.log(torch.tensor(PRIOR / (1 - PRIOR))))
         for conv in self.convs:
             bias = conv.bias.detach().view(self.num_anchors, self.num_outputs)
             bias.zero_()
             classes_end = self.num_outputs - self.num_direct
-            bias[:, NUM_BOX_CHANNELS - 1 : classes_end] = prior_logit  # confidence, classes
+            bias[:, NUM_BOX_CHANNELS - 1 : classes_end] = PRIOR_LOGIT  # confidence, classes
             if self.num_direct:
                 bias[:, classes_end:] = torch.tensor(DIRECT_BIAS)
 

@@ -21,6 +21,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -31,8 +33,10 @@ from bislim6d.runtime.direct import NUM_DIRECT_CHANNELS
 from .blocks import Conv
 from .densenet import SelfAttention2d
 
-#: Prior probability of an object in a predictor, for the confidence/class bias init.
+#: Prior probability of an object in a predictor, and its logit: the confidence and
+#: class biases start there.
 PRIOR = 0.01
+PRIOR_LOGIT = math.log(PRIOR / (1 - PRIOR))
 #: Initial direct pose channels: the identity rotation and log(z / f) of an object at
 #: about 1 m from a VGA camera (f about 600 px).
 DIRECT_BIAS = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.5)
@@ -95,11 +99,10 @@ class SubnetHead(DirectHead):
         self._init_biases()
 
     def _init_biases(self) -> None:
-        prior_logit = float(torch.log(torch.tensor(PRIOR / (1 - PRIOR))))
         with torch.no_grad():
             for conv in self.outputs.values():
                 conv.bias.zero_()
-            self.outputs["class"].bias.fill_(prior_logit)
+            self.outputs["class"].bias.fill_(PRIOR_LOGIT)
             self.outputs["rotation"].bias.copy_(torch.tensor(DIRECT_BIAS[:6]))
             self.outputs["translation"].bias.fill_(DIRECT_BIAS[6])
 
@@ -213,9 +216,8 @@ class SmoHead(DirectHead):
         self.box_out = nn.Conv2d(width, NUM_KEYPOINT_CHANNELS - 2, 1)
         self.rotation = RefinedSubnet(width, 3, iterations, heads)
         self.translation = RefinedSubnet(width, 3, iterations, heads)
-        prior_logit = float(torch.log(torch.tensor(PRIOR / (1 - PRIOR))))
         with torch.no_grad():
-            self.class_out.bias.fill_(prior_logit)
+            self.class_out.bias.fill_(PRIOR_LOGIT)
             self.translation.first.bias.copy_(torch.tensor([0.0, 0.0, DIRECT_BIAS[6]]))
 
     def level_outputs(self, p: torch.Tensor, coarsest: bool) -> torch.Tensor:

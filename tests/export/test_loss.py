@@ -64,7 +64,9 @@ def _one_positive_case(kind: str):
     target_kp[0, 1:] = torch.tensor([8.0 + 8.0, 8.0])  # corners at raw 1 -> (1 + 1) * 8 = 16
     raw[0, index, 2:18:2] = 0.0  # corners x decode to (0 + 1) * 8 = 8 -> error 8 px = 1 stride
     raw[0, index, 3:18:2] = 0.0  # corners y decode to 8, exact
-    targets = Targets(torch.tensor([0]), torch.tensor([index]), target_kp, torch.tensor([1]))
+    targets = Targets(
+        torch.tensor([0]), torch.tensor([index]), target_kp, torch.tensor([1]), torch.zeros(1, 7)
+    )
     return raw, targets, grid
 
 

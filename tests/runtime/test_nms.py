@@ -12,7 +12,9 @@ def square(x, y, size=40.0, jitter=0.0, seed=0):
 
 
 def candidates(kps, scores, classes):
-    return Candidates(np.stack(kps), np.array(scores, float), np.array(classes))
+    return Candidates(
+        np.stack(kps), np.array(scores, float), np.array(classes), np.zeros((len(scores), 0))
+    )
 
 
 def test_lone_candidate_passes_unchanged():
@@ -61,7 +63,7 @@ def test_max_detections_and_empty_input():
         candidates(kps, [0.5, 0.6, 0.7, 0.8, 0.9], [0] * 5), iou=0.5, max_detections=2
     )
     np.testing.assert_allclose(out.scores, [0.9, 0.8])
-    empty = Candidates(np.zeros((0, 9, 2)), np.zeros(0), np.zeros(0, np.int64))
+    empty = Candidates(np.zeros((0, 9, 2)), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 0)))
     assert len(weighted_nms(empty, iou=0.5)) == 0
 
 
