@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
-from _common import REPO, SHARED, write_results
+from _common import REPO, alternating_medians, calibration_folder, write_results
 
 from bislim6d.export.quantize import quantize_int8
 from bislim6d.runtime.estimator import PoseEstimator
@@ -33,18 +32,6 @@ VARIANTS = {
     "Conv only (SiLU, Concat, Add in fp32)": ["Conv"],
     "Conv, Concat, Add (SiLU in fp32)": ["Conv", "Concat", "Add"],
 }
-
-
-def calibration_folder(work: Path) -> Path:
-    """A folder of links to the 50 real ``splits/train.txt`` frames (what the shipped
-    INT8 file was calibrated on)."""
-    lmo = SHARED / "data" / "lmo"
-    folder = work / "calibration"
-    folder.mkdir()
-    for name in (lmo / "splits" / "train.txt").read_text().split():
-        scene, image = name.split("/")
-        (folder / f"{scene}_{image}.png").symlink_to(lmo / "test" / scene / "rgb" / f"{image}.png")
-    return folder
 
 
 def main() -> None:
@@ -66,22 +53,12 @@ def main() -> None:
     first = sorted(calibration.iterdir())[0]
     frame = {"images": PoseEstimator(FP32, camera=np.eye(3)).preprocess(read_image(first))[0]}
     reference = sessions["fp32"].run(None, frame)[0]
-    times: dict[str, list[float]] = {name: [] for name in sessions}
-    for session in sessions.values():
-        for _ in range(5):
-            session.run(None, frame)
-    for _ in range(args.rounds):
-        for name, session in sessions.items():
-            for _ in range(10):
-                start = time.perf_counter()
-                session.run(None, frame)
-                times[name].append(1e3 * (time.perf_counter() - start))
-    fp32_ms = float(np.median(times["fp32"]))
+    medians = alternating_medians(sessions, frame, args.rounds)
     rows = [
         {
             "variant": name,
-            "network_ms": float(np.median(times[name])),
-            "speedup": fp32_ms / float(np.median(times[name])),
+            "network_ms": medians[name],
+            "speedup": medians["fp32"] / medians[name],
             "max_keypoint_logit_diff": float(
                 np.abs(session.run(None, frame)[0] - reference)[..., :18].max()
             ),

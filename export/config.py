@@ -93,12 +93,15 @@ class TrainConfig:
     init: str | None = None
     #: add direct pose channels (rotation and depth, runtime/direct.py) to the heads
     direct_pose: bool = False
+    #: silu, relu or hardswish: the activation wherever the network has SiLU (relu
+    #: quantises to INT8 best: onnxruntime fuses it into the quantised conv)
+    activation: str = "silu"
 
     def network_config(self) -> NetworkConfig:
         num_anchors = 1 if self.anchors is None else len(self.anchors[0])
         return NetworkConfig(
             self.network, self.size, len(self.obj_ids), num_anchors, self.backbone,
-            self.direct_pose,
+            self.direct_pose, self.activation,
         )  # fmt: skip
 
     @property

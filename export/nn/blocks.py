@@ -5,6 +5,8 @@ All blocks map (B, c1, H, W) -> (B, c2, H', W'); H' = H / s for a stride s.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from torch import nn
 
@@ -16,6 +18,31 @@ def make_divisible(channels: float, divisor: int = 8) -> int:
 
 #: BatchNorm epsilon of every ``Conv`` block (YOLOv5's).
 BN_EPS = 1e-3
+
+
+#: Activations a network may use instead of SiLU: name -> module factory.
+ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
+    "silu": lambda: nn.SiLU(inplace=True),
+    "relu": lambda: nn.ReLU(inplace=True),
+    "hardswish": lambda: nn.Hardswish(inplace=True),
+}
+
+
+def replace_silu(module: nn.Module, activation: str) -> int:
+    """Swap every nn.SiLU inside ``module`` for ``activation`` (a key of ACTIVATIONS), in place.
+
+    Returns how many were swapped. Other activations (the ReLU6 of a pretrained
+    EfficientNet-Lite, YOLO6D's LeakyReLU) stay as they are.
+    """
+    make = ACTIVATIONS[activation]
+    swapped = 0
+    for name, child in module.named_children():
+        if isinstance(child, nn.SiLU):
+            setattr(module, name, make())
+            swapped += 1
+        else:
+            swapped += replace_silu(child, activation)
+    return swapped
 
 
 class Conv(nn.Module):

@@ -30,7 +30,7 @@ from bislim6d.runtime.contract import NUM_BOX_CHANNELS
 from bislim6d.runtime.direct import NUM_DIRECT_CHANNELS
 
 from .backbones import CSPDarknet, Darknet19, scaled_depth
-from .blocks import Conv
+from .blocks import ACTIVATIONS, Conv, replace_silu
 from .densenet import DenseNetBackbone
 from .efficientnet import BACKBONE_VARIANTS, EfficientNetLite, neck_channels
 from .necks import BiFPNNeck, PANNeck
@@ -59,6 +59,9 @@ class NetworkConfig:
         backbone: one of BACKBONES; None for the network's default (``DEFAULT_BACKBONES``).
         direct: add the direct pose channels (rotation and depth) to every predictor
             (always there for the DIRECT_NETWORKS).
+        activation: one of ``blocks.ACTIVATIONS``, used wherever the network has SiLU
+            (relu and hardswish quantise to INT8 better; a pretrained backbone keeps its
+            own ReLU6).
     """
 
     network: str = "bislim"
@@ -67,6 +70,7 @@ class NetworkConfig:
     num_anchors: int = 1
     backbone: str | None = None
     direct: bool = False
+    activation: str = "silu"
 
     @property
     def num_direct(self) -> int:
@@ -84,6 +88,12 @@ class NetworkConfig:
             raise ValueError(f"unknown backbone {self.backbone!r}; choose from {BACKBONES}")
         if self.network == "yolo6d" and self.backbone != "cspdarknet":
             raise ValueError("yolo6d has its own backbone (Darknet-19): leave backbone unset")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(
+                f"unknown activation {self.activation!r}; choose from {tuple(ACTIVATIONS)}"
+            )
+        if self.network == "yolo6d" and self.activation != "silu":
+            raise ValueError("yolo6d keeps Darknet-19's LeakyReLU: leave activation unset")
         if self.network in DIRECT_NETWORKS and self.num_anchors != 1:
             raise ValueError(f"{self.network} is anchor-free: leave anchors unset")
 
@@ -170,6 +180,8 @@ class PoseNet(nn.Module):
             self.head = PoseHead(
                 channels, config.num_classes, config.num_anchors, config.num_direct
             )
+        if config.activation != "silu":
+            replace_silu(self, config.activation)
 
     def forward(
         self, images: torch.Tensor, auxiliary: bool = False

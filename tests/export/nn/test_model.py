@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import onnx
 import pytest
 import torch
 
@@ -71,3 +72,24 @@ def test_anchors_multiply_the_predictors(tmp_path) -> None:
     assert raw.shape == (1, 2 * (64 + 16 + 4), 19 + NUM_CLASSES)
     export_onnx(model, _spec(model, (64, 64), anchors), tmp_path / "a.onnx")
     assert PoseEstimator(tmp_path / "a.onnx").spec.num_anchors == 2
+
+
+@pytest.mark.parametrize(("activation", "op"), [("relu", "Relu"), ("hardswish", "HardSwish")])
+def test_activation_option_replaces_every_silu_in_the_exported_graph(
+    activation: str, op: str, tmp_path
+) -> None:
+    model = PoseNet(NetworkConfig("bislim", "n", NUM_CLASSES, activation=activation)).eval()
+    assert not any(isinstance(m, torch.nn.SiLU) for m in model.modules())
+    path = tmp_path / f"{activation}.onnx"
+    export_onnx(model, _spec(model, (64, 96)), path)
+    ops = {node.op_type for node in onnx.load(path).graph.node}
+    assert op in ops and "Sigmoid" not in ops
+    silu = PoseNet(NetworkConfig("bislim", "n", NUM_CLASSES)).eval()
+    assert count_parameters(silu) == count_parameters(model)
+
+
+def test_unknown_activation_is_refused() -> None:
+    with pytest.raises(ValueError, match="unknown activation 'gelu'"):
+        NetworkConfig("bislim", "n", NUM_CLASSES, activation="gelu")
+    with pytest.raises(ValueError, match="LeakyReLU"):
+        NetworkConfig("yolo6d", "n", NUM_CLASSES, activation="relu")

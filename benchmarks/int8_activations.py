@@ -1,0 +1,95 @@
+"""Does INT8 pay off on the nano when its SiLUs become ReLU or HardSwish? Network time only.
+
+Builds the shipped model's network (bislim n, 8 LM-O classes, 480x640 input) once per
+activation (``activation:`` in a training config), exports it to ONNX, quantises it as
+``bislim6d export --int8`` does (QDQ, uint8 activations, int8 per-channel weights,
+MinMax calibration on the 50 real ``splits/train_blocks.txt`` frames, head convs in fp32)
+and times fp32 and INT8 of every activation with onnxruntime in alternating rounds on
+one real LM-O frame. The networks are untrained (seeded initialisation): this measures
+speed only, which does not depend on the weights' values. Writes
+``benchmarks/results/int8_activations.{md,json}``.
+
+Usage: python benchmarks/int8_activations.py [--threads 2] [--rounds 6] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import onnxruntime as ort
+import torch
+from _common import REPO, RESULTS, alternating_medians, calibration_folder, write_results
+
+from bislim6d.export.nn.blocks import ACTIVATIONS
+from bislim6d.export.nn.model import NetworkConfig, PoseNet
+from bislim6d.export.onnx_export import export_onnx
+from bislim6d.export.quantize import quantize_int8
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.image import read_image
+from bislim6d.runtime.model import session_options
+
+SHIPPED = REPO / "models" / "bislim6d_lmo_n.onnx"
+
+
+def export_variant(activation: str, work: Path, calibration: Path) -> tuple[Path, Path]:
+    """(fp32, INT8) ONNX files of the shipped network with ``activation``."""
+    spec = PoseEstimator(SHIPPED, camera=np.eye(3)).spec
+    torch.manual_seed(0)
+    config = NetworkConfig("bislim", "n", len(spec.obj_ids), activation=activation)
+    fp32, int8 = work / f"{activation}.onnx", work / f"{activation}_int8.onnx"
+    export_onnx(PoseNet(config).eval(), spec, fp32)
+    quantize_int8(fp32, int8, calibration, limit=50)
+    return fp32, int8
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=6)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="bislim6d_int8_act_"))
+    calibration = calibration_folder(work, "train_blocks.txt")
+    options = session_options(args.threads)
+    sessions = {}
+    for activation in ACTIVATIONS:
+        files = export_variant(activation, work, calibration)
+        for precision, path in zip(("fp32", "int8"), files, strict=True):
+            sessions[activation, precision] = ort.InferenceSession(
+                str(path), options, providers=["CPUExecutionProvider"]
+            )
+    first = sorted(calibration.iterdir())[0]
+    frame = {"images": PoseEstimator(SHIPPED, camera=np.eye(3)).preprocess(read_image(first))[0]}
+    medians = alternating_medians(sessions, frame, args.rounds)
+    rows = [
+        {
+            "activation": activation,
+            "fp32_ms": medians[activation, "fp32"],
+            "int8_ms": medians[activation, "int8"],
+            "speedup": medians[activation, "fp32"] / medians[activation, "int8"],
+        }
+        for activation in ACTIVATIONS
+    ]
+    lines = [
+        "# INT8 on the nano with SiLU, ReLU or HardSwish (onnxruntime, network only)",
+        "",
+        f"`python benchmarks/int8_activations.py --threads {args.threads} --rounds "
+        f"{args.rounds}`: the shipped network's architecture (untrained) at 640x480, one "
+        "real LM-O frame, alternating rounds, medians.",
+        "",
+        "| activation | fp32 ms | INT8 ms | INT8 vs fp32 |",
+        "|---|---:|---:|---:|",
+    ]
+    lines += [
+        f"| {r['activation']} | {r['fp32_ms']:.1f} | {r['int8_ms']:.1f} | {r['speedup']:.2f}x |"
+        for r in rows
+    ]
+    record = {"threads": args.threads, "rounds": args.rounds, "rows": rows}
+    write_results("int8_activations", record, lines, args.out)
+
+
+if __name__ == "__main__":
+    main()
