@@ -10,11 +10,16 @@ from pathlib import Path
 
 import numpy as np
 
+from bislim6d.runtime.bop import BopDataset
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.evaluation import evaluate, read_targets
+from bislim6d.runtime.image import read_image
 from bislim6d.runtime.results import write_text_atomic
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("BISLIM6D_SHARED", REPO / ".." / "shared")).resolve()
 RESULTS = REPO / "benchmarks" / "results"
+LMO = SHARED / "data" / "lmo"
 
 
 def write_results(name: str, data: dict, markdown_lines: list[str], out: Path = RESULTS) -> None:
@@ -28,12 +33,11 @@ def write_results(name: str, data: dict, markdown_lines: list[str], out: Path = 
 def calibration_folder(work: Path, split: str = "train.txt") -> Path:
     """A new folder ``work/calibration`` of links to the real LM-O frames of ``split``
     (a file in ``splits/``), for INT8 calibration."""
-    lmo = SHARED / "data" / "lmo"
     folder = work / "calibration"
     folder.mkdir()
-    for name in (lmo / "splits" / split).read_text().split():
+    for name in (LMO / "splits" / split).read_text().split():
         scene, image = name.split("/")
-        (folder / f"{scene}_{image}.png").symlink_to(lmo / "test" / scene / "rgb" / f"{image}.png")
+        (folder / f"{scene}_{image}.png").symlink_to(LMO / "test" / scene / "rgb" / f"{image}.png")
     return folder
 
 
@@ -52,3 +56,22 @@ def alternating_medians(sessions: dict, feed: dict, rounds: int, runs: int = 10)
                 session.run(None, feed)
                 times[name].append(1e3 * (time.perf_counter() - start))
     return {name: float(np.median(values)) for name, values in times.items()}
+
+
+def score_val_blocks(model: Path, threads: int, **options) -> dict:
+    """Mean rates (%) and pooled median depth / rotation errors of a model on LM-O
+    val_blocks, as ``bislim6d eval ... --split-file splits/val_blocks.txt --targets
+    test_targets_bop19.json --max-per-class 1`` scores it; ``options`` go to the
+    PoseEstimator (pose, backend, precision)."""
+    dataset = BopDataset(LMO, "test", LMO / "splits" / "val_blocks.txt")
+    estimator = PoseEstimator(model, threads=threads, max_per_class=1, **options)
+    report = evaluate(
+        dataset,
+        lambda frame: estimator(read_image(frame.rgb_path), camera=frame.K),
+        targets=read_targets(LMO / "test_targets_bop19.json"),
+    )
+    return {
+        **{k: 100 * v for k, v in report.mean.items()},
+        "median_depth_pct": report.pooled.median_errors["depth_pct"],
+        "median_rot_deg": report.pooled.median_errors["rot_deg"],
+    }

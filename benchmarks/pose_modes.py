@@ -8,43 +8,25 @@ ADD(-S) 0.1 d, 5cm5deg (means over the 8 objects), median depth error and rotati
 over the posed instances (pooled), and the median end-to-end ms.
 Writes benchmarks/results/pose_modes.{md,json}.
 
-Usage: python benchmarks/pose_modes.py MODEL [MODEL ...] [--threads 2] [--runs 100]
+Usage: python benchmarks/pose_modes.py MODEL [MODEL ...] [--threads 2] [--runs 100] [--append]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 from pathlib import Path
 
-from _common import REPO, SHARED, write_results
+from _common import LMO, REPO, RESULTS, score_val_blocks, write_results
 
 from bislim6d.runtime.benchmark import benchmark_estimator
-from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.evaluation import evaluate, read_targets
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import load_model
 from bislim6d.runtime.postprocess import POSE_MODES
 
-LMO = SHARED / "data" / "lmo"
 TIMING_FRAMES = ("000002/000102", "000002/000107", "000002/000110", "000002/000115")
-
-
-def score(model: Path, pose: str, threads: int) -> dict:
-    """Mean rates and pooled medians of one model and pose mode on val_blocks."""
-    dataset = BopDataset(LMO, "test", LMO / "splits" / "val_blocks.txt")
-    estimator = PoseEstimator(model, threads=threads, max_per_class=1, pose=pose)
-    report = evaluate(
-        dataset,
-        lambda frame: estimator(read_image(frame.rgb_path), camera=frame.K),
-        targets=read_targets(LMO / "test_targets_bop19.json"),
-    )
-    return {
-        **{k: 100 * v for k, v in report.mean.items()},
-        "median_depth_pct": report.pooled.median_errors["depth_pct"],
-        "median_rot_deg": report.pooled.median_errors["rot_deg"],
-    }
 
 
 def timing(model: Path, pose: str, threads: int, runs: int) -> float:
@@ -58,19 +40,38 @@ def timing(model: Path, pose: str, threads: int, runs: int) -> float:
     return result.stages["total"]["median"]
 
 
+def model_key(model: Path) -> str:
+    """How a model is named in the table: its path relative to the repository."""
+    return os.path.relpath(model.resolve(), REPO)
+
+
+def earlier_rows(models: list[Path]) -> list[dict]:
+    """The rows of pose_modes.json that are not of ``models`` (to be measured again)."""
+    path = RESULTS / "pose_modes.json"
+    if not path.is_file():
+        return []
+    again = {model_key(model) for model in models}
+    return [row for row in json.loads(path.read_text())["rows"] if row["model"] not in again]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("models", nargs="+", type=Path)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--runs", type=int, default=100)
+    parser.add_argument(
+        "--append",
+        action="store_true",
+        help="keep the rows of other models from the existing pose_modes.json",
+    )
     args = parser.parse_args()
-    rows = []
+    rows = earlier_rows(args.models) if args.append else []
     for model in args.models:
         spec = load_model(model, threads=1)[1]
         modes = POSE_MODES if spec.direct_pose else ("pnp",)
         for pose in modes:
-            row = {"model": os.path.relpath(model.resolve(), REPO), "pose": pose}
-            row |= score(model, pose, args.threads)
+            row = {"model": model_key(model), "pose": pose}
+            row |= score_val_blocks(model, args.threads, pose=pose)
             row["ms"] = timing(model, pose, args.threads, args.runs)
             rows.append(row)
             print(row, flush=True)

@@ -1,0 +1,124 @@
+"""OpenVINO's own INT8 path (NNCF post-training quantisation) for the shipped nano.
+
+Quantises ``models/bislim6d_lmo_n.onnx`` with NNCF (``pip install nncf``; not a
+dependency of bislim6d): MinMax statistics on the 50 real ``splits/train_blocks.txt``
+frames, the ``mixed`` preset (symmetric weights, asymmetric activations), the heads' 1x1
+convs kept in fp32 as ``bislim6d export --int8`` keeps them, saved as OpenVINO IR in a
+temporary folder. Then scores on LM-O val_blocks (``bislim6d eval`` with
+``--max-per-class 1`` and the BOP19 targets) and times the network alone (one real
+640x480 frame, alternating rounds, medians):
+
+- onnxruntime fp32 and the shipped onnxruntime INT8 file,
+- OpenVINO f32 on the fp32 file and OpenVINO on the NNCF file.
+
+Writes ``benchmarks/results/openvino_int8.{md,json}``.
+
+Usage: python benchmarks/openvino_int8.py [--threads 2] [--rounds 6]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+from _common import (
+    LMO,
+    REPO,
+    alternating_medians,
+    calibration_folder,
+    score_val_blocks,
+    write_results,
+)
+
+from bislim6d.export.quantize import excluded_nodes
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.image import read_image
+from bislim6d.runtime.model import session_options
+from bislim6d.runtime.openvino_backend import OpenVinoSession
+
+FP32 = REPO / "models" / "bislim6d_lmo_n.onnx"
+ORT_INT8 = REPO / "models" / "bislim6d_lmo_n_int8.onnx"
+
+
+def nncf_quantize(fp32: Path, out: Path, calibration: Path) -> Path:
+    """Write ``out`` (.xml + .bin), NNCF's INT8 of ``fp32`` with its head convs in fp32."""
+    try:
+        import nncf
+        import openvino as ov
+    except ImportError:
+        raise SystemExit(
+            "this benchmark needs NNCF and OpenVINO: pip install nncf openvino"
+        ) from None
+    proto = onnx.load(fp32)
+    op_types = {node.name: node.op_type for node in proto.graph.node}
+    head_convs = [name for name in excluded_nodes(proto) if op_types[name] == "Conv"]
+    estimator = PoseEstimator(fp32, camera=np.eye(3))
+    tensors = [estimator.preprocess(read_image(p))[0] for p in sorted(calibration.iterdir())]
+    quantized = nncf.quantize(
+        ov.Core().read_model(str(fp32)),
+        nncf.Dataset(tensors),
+        preset=nncf.QuantizationPreset.MIXED,
+        subset_size=len(tensors),
+        ignored_scope=nncf.IgnoredScope(names=head_convs),
+    )
+    ov.save_model(quantized, str(out))
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=6)
+    args = parser.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="bislim6d_nncf_"))
+    calibration = calibration_folder(work, "train_blocks.txt")
+    nncf_file = nncf_quantize(FP32, work / "bislim6d_lmo_n_nncf.xml", calibration)
+    cases = {
+        "onnxruntime fp32": (FP32, "onnxruntime"),
+        "onnxruntime INT8 (shipped file)": (ORT_INT8, "onnxruntime"),
+        "OpenVINO f32": (FP32, "openvino"),
+        "OpenVINO NNCF INT8": (nncf_file, "openvino"),
+    }
+    options = session_options(args.threads)
+    sessions = {
+        name: ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        if backend == "onnxruntime"
+        else OpenVinoSession(path, args.threads)
+        for name, (path, backend) in cases.items()
+    }
+    frame = read_image(LMO / "test" / "000002" / "rgb" / "000102.png")
+    feed = {"images": PoseEstimator(FP32, camera=np.eye(3)).preprocess(frame)[0]}
+    medians = alternating_medians(sessions, feed, args.rounds)
+    rows = []
+    for name, (path, backend) in cases.items():
+        row = {"case": name, "network_ms": medians[name]}
+        row |= score_val_blocks(path, args.threads, backend=backend)
+        rows.append(row)
+        print(row, flush=True)
+    lines = [
+        "# OpenVINO's INT8 (NNCF) on the shipped nano",
+        "",
+        f"`python benchmarks/openvino_int8.py --threads {args.threads} --rounds "
+        f"{args.rounds}` (NNCF, mixed preset, heads in fp32, calibrated on the 50 "
+        "train_blocks frames). Accuracy on LM-O val_blocks (means over the 8 objects, "
+        "%; the shipped file's val_blocks figures are inflated, see models/README.md, so "
+        "read the differences); network ms on one real 640x480 frame.",
+        "",
+        "| case | network ms | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    lines += [
+        f"| {r['case']} | {r['network_ms']:.1f} | {r['recall']:.1f} | {r['proj_5px']:.1f} | "
+        f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} |"
+        for r in rows
+    ]
+    record = {"threads": args.threads, "rounds": args.rounds, "rows": rows}
+    write_results("openvino_int8", record, lines)
+
+
+if __name__ == "__main__":
+    main()
