@@ -2,7 +2,8 @@
 
 Quantises ``models/bislim6d_lmo_n.onnx`` with NNCF (``pip install nncf``; not a
 dependency of bislim6d): MinMax statistics on the 50 real ``splits/train_blocks.txt``
-frames, the ``mixed`` preset (symmetric weights, asymmetric activations), the heads' 1x1
+frames, the ``mixed`` preset by default (symmetric weights, asymmetric activations;
+``--preset performance``: symmetric both), the heads' 1x1
 convs kept in fp32 as ``bislim6d export --int8`` keeps them, saved as OpenVINO IR in a
 temporary folder. Then scores on LM-O val_blocks (``bislim6d eval`` with
 ``--max-per-class 1`` and the BOP19 targets) and times the network alone (one real
@@ -13,7 +14,7 @@ temporary folder. Then scores on LM-O val_blocks (``bislim6d eval`` with
 
 Writes ``benchmarks/results/openvino_int8.{md,json}``.
 
-Usage: python benchmarks/openvino_int8.py [--threads 2] [--rounds 6]
+Usage: python benchmarks/openvino_int8.py [--threads 2] [--rounds 6] [--preset mixed]
 """
 
 from __future__ import annotations
@@ -44,8 +45,9 @@ FP32 = REPO / "models" / "bislim6d_lmo_n.onnx"
 ORT_INT8 = REPO / "models" / "bislim6d_lmo_n_int8.onnx"
 
 
-def nncf_quantize(fp32: Path, out: Path, calibration: Path) -> Path:
-    """Write ``out`` (.xml + .bin), NNCF's INT8 of ``fp32`` with its head convs in fp32."""
+def nncf_quantize(fp32: Path, out: Path, calibration: Path, preset: str) -> Path:
+    """Write ``out`` (.xml + .bin), NNCF's INT8 of ``fp32`` with its head convs in fp32;
+    ``preset``: mixed or performance (NNCF's QuantizationPreset)."""
     try:
         import nncf
         import openvino as ov
@@ -61,7 +63,7 @@ def nncf_quantize(fp32: Path, out: Path, calibration: Path) -> Path:
     quantized = nncf.quantize(
         ov.Core().read_model(str(fp32)),
         nncf.Dataset(tensors),
-        preset=nncf.QuantizationPreset.MIXED,
+        preset=nncf.QuantizationPreset(preset),
         subset_size=len(tensors),
         ignored_scope=nncf.IgnoredScope(names=head_convs),
     )
@@ -73,10 +75,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
+    parser.add_argument("--preset", choices=("mixed", "performance"), default="mixed")
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_nncf_"))
     calibration = calibration_folder(work, "train_blocks.txt")
-    nncf_file = nncf_quantize(FP32, work / "bislim6d_lmo_n_nncf.xml", calibration)
+    nncf_file = nncf_quantize(FP32, work / "bislim6d_lmo_n_nncf.xml", calibration, args.preset)
     cases = {
         "onnxruntime fp32": (FP32, "onnxruntime"),
         "onnxruntime INT8 (shipped file)": (ORT_INT8, "onnxruntime"),
@@ -103,7 +106,7 @@ def main() -> None:
         "# OpenVINO's INT8 (NNCF) on the shipped nano",
         "",
         f"`python benchmarks/openvino_int8.py --threads {args.threads} --rounds "
-        f"{args.rounds}` (NNCF, mixed preset, heads in fp32, calibrated on the 50 "
+        f"{args.rounds} --preset {args.preset}` (NNCF, heads in fp32, calibrated on the 50 "
         "train_blocks frames). Accuracy on LM-O val_blocks (means over the 8 objects, "
         "%; the shipped file's val_blocks figures are inflated, see models/README.md, so "
         "read the differences); network ms on one real 640x480 frame.",
@@ -116,7 +119,7 @@ def main() -> None:
         f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} |"
         for r in rows
     ]
-    record = {"threads": args.threads, "rounds": args.rounds, "rows": rows}
+    record = {"threads": args.threads, "rounds": args.rounds, "preset": args.preset, "rows": rows}
     write_results("openvino_int8", record, lines)
 
 

@@ -1,9 +1,11 @@
 # SMO-6DPose (paper 003) for the 8 LM-O objects: DenseNet with MHSA (from scratch),
 # BiFPN, MHSA / iterative-refinement subnetworks.
-# Issue 19's row of this network, with the data, windows and schedule of
-# configs/lmo_lite0_n.yaml.
-# Not run yet (2026-12-17): no CPU time was left for it; to make its row, train it for
-# the CPU minutes of the bislim rows and run python benchmarks/pose_modes.py on its export.
+# Issue 19's row of this network: the data, windows, batch and optimiser of
+# configs/lmo_lite0_n.yaml, and its CPU budget (32 epochs, 75 CPU min, 1 thread): one
+# epoch of this network takes about 58 CPU s here, so 80 epochs. Run 2026-12-18 as
+#   bislim6d train configs/lmo_smo_n.yaml --no-val --out runs/train/lmo_smo_n
+# (87.2 CPU min with other work on the machine) and scored once on val_blocks
+# (benchmarks/results/direct_pose.md).
 name: lmo_smo_n
 network: smo
 size: n
@@ -27,7 +29,7 @@ augment:
 loss:
   kind: ploss
 schedule:
-  epochs: 32
+  epochs: 80
   epoch_size: 512
   batch_size: 8
   optimizer: adamw
