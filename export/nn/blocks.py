@@ -28,21 +28,17 @@ ACTIVATIONS: dict[str, Callable[[], nn.Module]] = {
 }
 
 
-def replace_silu(module: nn.Module, activation: str) -> int:
+def replace_silu(module: nn.Module, activation: str) -> None:
     """Swap every nn.SiLU inside ``module`` for ``activation`` (a key of ACTIVATIONS), in place.
 
-    Returns how many were swapped. Other activations (the ReLU6 of a pretrained
-    EfficientNet-Lite, YOLO6D's LeakyReLU) stay as they are.
+    Other activations (the ReLU6 of a pretrained EfficientNet-Lite, YOLO6D's LeakyReLU)
+    stay as they are.
     """
-    make = ACTIVATIONS[activation]
-    swapped = 0
     for name, child in module.named_children():
         if isinstance(child, nn.SiLU):
-            setattr(module, name, make())
-            swapped += 1
+            setattr(module, name, ACTIVATIONS[activation]())
         else:
-            swapped += replace_silu(child, activation)
-    return swapped
+            replace_silu(child, activation)
 
 
 class Conv(nn.Module):

@@ -60,8 +60,8 @@ class NetworkConfig:
         direct: add the direct pose channels (rotation and depth) to every predictor
             (always there for the DIRECT_NETWORKS).
         activation: one of ``blocks.ACTIVATIONS``, used wherever the network has SiLU
-            (relu and hardswish quantise to INT8 better; a pretrained backbone keeps its
-            own ReLU6).
+            (a pretrained backbone keeps its own ReLU6). relu is the one onnxruntime
+            folds into a quantised conv (benchmarks/results/backends.md).
     """
 
     network: str = "bislim"
