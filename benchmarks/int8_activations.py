@@ -27,6 +27,7 @@ from bislim6d.export.nn.blocks import ACTIVATIONS
 from bislim6d.export.nn.model import NetworkConfig, PoseNet
 from bislim6d.export.onnx_export import export_onnx
 from bislim6d.export.quantize import quantize_int8
+from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import session_options
@@ -34,9 +35,10 @@ from bislim6d.runtime.model import session_options
 SHIPPED = REPO / "models" / "bislim6d_lmo_n.onnx"
 
 
-def export_variant(activation: str, work: Path, calibration: Path) -> tuple[Path, Path]:
-    """(fp32, INT8) ONNX files of the shipped network with ``activation``."""
-    spec = PoseEstimator(SHIPPED, camera=np.eye(3)).spec
+def export_variant(
+    spec: ModelSpec, activation: str, work: Path, calibration: Path
+) -> tuple[Path, Path]:
+    """(fp32, INT8) ONNX files of the network ``spec`` describes, with ``activation``."""
     torch.manual_seed(0)
     config = NetworkConfig("bislim", "n", len(spec.obj_ids), activation=activation)
     fp32, int8 = work / f"{activation}.onnx", work / f"{activation}_int8.onnx"
@@ -53,16 +55,17 @@ def main() -> None:
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_int8_act_"))
     calibration = calibration_folder(work, "train_blocks.txt")
+    shipped = PoseEstimator(SHIPPED, camera=np.eye(3))
     options = session_options(args.threads)
     sessions = {}
     for activation in ACTIVATIONS:
-        files = export_variant(activation, work, calibration)
+        files = export_variant(shipped.spec, activation, work, calibration)
         for precision, path in zip(("fp32", "int8"), files, strict=True):
             sessions[activation, precision] = ort.InferenceSession(
                 str(path), options, providers=["CPUExecutionProvider"]
             )
     first = sorted(calibration.iterdir())[0]
-    frame = {"images": PoseEstimator(SHIPPED, camera=np.eye(3)).preprocess(read_image(first))[0]}
+    frame = {"images": shipped.preprocess(read_image(first))[0]}
     medians = alternating_medians(sessions, frame, args.rounds)
     rows = [
         {
