@@ -165,9 +165,16 @@ def _object_ids(text: str | None) -> list[int] | None:
 @click.option(
     "--scene-size",
     type=click.IntRange(1),
-    default=1000,
-    show_default=True,
-    help="Images per scene folder (resumable chunk).",
+    help="Images per scene folder (resumable chunk) [default: 1000; with --sequence, its FRAMES].",
+)
+@click.option(
+    "--sequence",
+    "sequence_frames",
+    type=click.IntRange(2),
+    metavar="FRAMES",
+    help="tabletop: render sequences of FRAMES frames, one per scene folder, like videos "
+    "of a still scene: the camera moves smoothly around it (for tracking and video "
+    "tests).",
 )
 @click.option("--split", default="train_pbr", show_default=True, help="Split folder name.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
@@ -190,6 +197,7 @@ def synth(
     workers,
     fmt,
     scene_size,
+    sequence_frames,
     split,
     quiet,
 ) -> None:
@@ -220,15 +228,21 @@ def synth(
     if scene_mode == "tabletop":
         scene = _tabletop_config(counts, elevation, distractor_dir)
     else:
-        for name, value in (("--elevation", elevation), ("--distractor-meshes", distractor_dir)):
+        tabletop_only = (
+            ("--elevation", elevation),
+            ("--distractor-meshes", distractor_dir),
+            ("--sequence", sequence_frames),
+        )
+        for name, value in tabletop_only:
             if value is not None:
                 raise click.BadParameter("only with --scene tabletop", param_hint=name)
         scene = SceneConfig(**counts)
     backgrounds = find_backgrounds(backgrounds_dir) if backgrounds_dir else []
-    layout = Layout(out, split, scene_size, fmt)
+    layout = Layout(out, split, _scene_size(scene_size, sequence_frames), fmt)
     job = SynthJob(
-        K.tolist(), size, seed, scene, tuple(str(p.resolve()) for p in backgrounds), layout
-    )
+        K.tolist(), size, seed, scene, tuple(str(p.resolve()) for p in backgrounds), layout,
+        sequence_frames or 0,
+    )  # fmt: skip
     settings = {"n": n_images, "objects": [o.obj_id for o in objects], **job.settings()}
     _check_renderer(size)
     _prepare(out, settings)
@@ -248,6 +262,17 @@ def synth(
         job, objects, n_images, workers or os.cpu_count() or 1, progress=not quiet
     )
     click.echo(f"{out}: {n_images} images ({count} rendered now) of objects {settings['objects']}")
+
+
+def _scene_size(scene_size: int | None, sequence_frames: int | None) -> int:
+    """Images per scene folder: --scene-size, else a sequence's length, else 1000."""
+    if sequence_frames and scene_size and scene_size != sequence_frames:
+        raise click.BadParameter(
+            f"a sequence fills one scene folder: --scene-size {scene_size} differs from "
+            f"--sequence {sequence_frames} (leave --scene-size out)",
+            param_hint="--scene-size",
+        )
+    return sequence_frames or scene_size or 1000
 
 
 def _tabletop_config(counts: dict, elevation: str | None, meshes: Path | None) -> TabletopConfig:

@@ -1,7 +1,8 @@
 """Render a whole synthetic dataset: per-image seeds, a worker pool, resumable chunks.
 
 Image ``i`` depends only on (seed, i): its generator is ``default_rng([seed, i])``, so any
-subset of images (a chunk, a resumed run, another worker count) comes out identical.
+subset of images (a chunk, a resumed run, another worker count) comes out identical. In
+a sequence, the scene of image ``i`` also comes from its sequence's generator.
 Each worker process owns its own EGL context and does everything for its images
 (scene, rendering, masks, compositing, encoding, writing); the parent only tracks
 progress and merges each finished scene's records into its JSON files.
@@ -37,6 +38,7 @@ from .primitives import PRIMITIVES, TEXTURED_PRIMITIVES
 from .renderer import Lighting, Renderer, RoomLighting
 from .scene import Placed, SceneConfig, sample_scene
 from .sensor import Sensor
+from .sequence import sample_camera_path, seen_from
 from .tabletop import TabletopAssets, TabletopConfig, restable, sample_tabletop
 from .textures import TextureBank
 from .writer import Layout
@@ -55,6 +57,9 @@ class SynthJob:
         backgrounds: background image paths (empty: procedural backgrounds); in table-top
             scenes they are also the photo textures.
         layout: where the files go.
+        sequence_frames: 0: independent images; N: table-top scenes in sequences of N
+            frames, one per scene folder (``layout.scene_size`` is N): one still scene
+            seen by a camera moving smoothly (``sequence``).
     """
 
     K: list
@@ -63,17 +68,21 @@ class SynthJob:
     scene: SceneConfig | TabletopConfig
     backgrounds: tuple[str, ...]
     layout: Layout
+    sequence_frames: int = 0
 
     def settings(self) -> dict:
         """JSON-able description used to refuse resuming with different settings."""
         scene = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.scene).items()}
         if isinstance(self.scene, TabletopConfig):  # float settings stay as they always were
             scene["mode"] = self.scene.MODE
-        return {
+        settings = {
             "K": self.K, "size": list(self.size), "seed": self.seed, "scene": scene,
             "backgrounds": list(self.backgrounds), "format": self.layout.fmt,
             "scene_size": self.layout.scene_size, "split": self.layout.split,
         }  # fmt: skip
+        if self.sequence_frames:  # datasets of independent images keep their settings
+            settings["sequence_frames"] = self.sequence_frames
+        return settings
 
 
 @dataclass
@@ -141,6 +150,18 @@ class ImageRenderer:
         light = sample_lighting(rng)
         return placed, light, self.backgrounds.sample(rng)
 
+    def compose_sequence_frame(self, index: int) -> tuple[list[Placed], RoomLighting, np.ndarray]:
+        """``compose`` for image ``index`` of a sequence: its sequence's scene, lighting
+        and background (drawn from (seed, sequence, frames)) seen from its frame's camera."""
+        frames = self.job.sequence_frames
+        rng = np.random.default_rng([self.job.seed, index // frames, frames])
+        scene = sample_tabletop(rng, self.job.scene, self.tabletop)
+        light = sample_room_lighting(rng, scene.R_wc)
+        background = self.backgrounds.sample(rng)
+        path = sample_camera_path(rng, self.job.scene, scene.target)
+        placed, light = seen_from(scene, light, *path.camera(index % frames))
+        return placed, light, background
+
     def develop(self, rng: np.random.Generator, image: np.ndarray) -> np.ndarray:
         """The camera's effects on the composited (H, W, 3) uint8 RGB image: a Kinect-like
         sensor for table-top scenes, colour jitter, blur and noise for floating ones."""
@@ -149,7 +170,10 @@ class ImageRenderer:
     def render(self, index: int) -> RenderedImage:
         """Image ``index`` with its masks and BOP record (not written)."""
         rng = np.random.default_rng([self.job.seed, index])
-        placed, light, background = self.compose(rng)
+        if self.job.sequence_frames:
+            placed, light, background = self.compose_sequence_frame(index)
+        else:
+            placed, light, background = self.compose(rng)
         render, labels, coverage = self.renderer.render(self.K, [p.item for p in placed], light)
         masks = instance_masks(self.renderer, self.K, placed, labels, coverage, self.box_corners)
         rgb = self.develop(rng, composite(render, labels, background))

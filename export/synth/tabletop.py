@@ -122,11 +122,36 @@ class TabletopScene:
         placed: objects (labels 1..n), then distractors, table and wall, camera frame.
         R_wc: (3, 3) rotation table -> camera.
         t_wc: (3,) mm translation table -> camera.
+        target: (3,) mm table-frame point the camera looks at.
     """
 
     placed: list[Placed]
     R_wc: np.ndarray
     t_wc: np.ndarray
+    target: np.ndarray
+
+
+def orbit_camera(
+    target: np.ndarray, azimuth: float, elevation: float, distance: float, roll: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Table -> camera transform (R (3, 3), t (3,) mm) of a camera ``distance`` mm from
+    ``target`` (3,) mm at ``azimuth`` and ``elevation`` (rad) looking at it, rolled by
+    ``roll`` rad."""
+    towards_camera = np.array(
+        [
+            np.cos(elevation) * np.cos(azimuth),
+            np.cos(elevation) * np.sin(azimuth),
+            np.sin(elevation),
+        ]
+    )
+    R = look_at_rotation(-towards_camera, np.array([0.0, 0.0, 1.0]), roll)
+    return R, -R @ (target + distance * towards_camera)
+
+
+def sample_roll(rng: np.random.Generator, cfg: TabletopConfig) -> float:
+    """A camera roll (rad): normal with ``cfg.roll_sd_deg``, clipped at 3 sd."""
+    sd = np.radians(cfg.roll_sd_deg)
+    return float(np.clip(rng.normal(0.0, sd), -3 * sd, 3 * sd))
 
 
 def sample_camera(
@@ -137,17 +162,7 @@ def sample_camera(
     azimuth = rng.uniform(0, 2 * np.pi)
     elevation = np.radians(rng.uniform(*cfg.elevation_deg))
     distance = rng.uniform(*cfg.distance_mm)
-    towards_camera = np.array(
-        [
-            np.cos(elevation) * np.cos(azimuth),
-            np.cos(elevation) * np.sin(azimuth),
-            np.sin(elevation),
-        ]
-    )
-    sd = np.radians(cfg.roll_sd_deg)
-    roll = float(np.clip(rng.normal(0.0, sd), -3 * sd, 3 * sd))
-    R = look_at_rotation(-towards_camera, np.array([0.0, 0.0, 1.0]), roll)
-    return R, -R @ (target + distance * towards_camera)
+    return orbit_camera(target, azimuth, elevation, distance, sample_roll(rng, cfg))
 
 
 @dataclass
@@ -319,7 +334,7 @@ def sample_tabletop(
     )
     if rng.random() < cfg.wall_fraction:
         placed.append(_wall(rng, assets.textures, R_wc, t_wc, table))
-    return TabletopScene(placed, R_wc, t_wc)
+    return TabletopScene(placed, R_wc, t_wc, target)
 
 
 def _plane(

@@ -213,6 +213,8 @@ def test_tabletop_options(box_ply: Path, tmp_path: Path) -> None:
         (["--scene", "float", "--elevation", "20-60"], "only with --scene tabletop"),
         (["--elevation", "20-95"], "above 90"),
         (["--distractor-meshes", str(tmp_path / "none")], "mesh folder not found"),
+        (["--scene", "float", "--sequence", "3"], "only with --scene tabletop"),
+        (["--sequence", "3", "--scene-size", "4"], "differs from --sequence 3"),
     ]:
         result = CliRunner().invoke(cli, [*base, *extra])
         assert result.exit_code != 0 and message in result.output + str(result.exception)
@@ -227,3 +229,31 @@ def test_distractor_meshes_and_float_settings(renderer, box_ply, two_box_models,
     run_synth(box_ply, floating, *ARGS, "--n", "1", "--scene", "float")
     scene = json.loads((floating / "synth_settings.json").read_text())["scene"]
     assert "mode" not in scene and scene["objects_per_image"] == [3, 8]  # as before tabletop
+
+
+def relative_poses(frame) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(R (3, 3), t (3,) mm) of every later instance in the first one's frame."""
+    first = frame.gt[0]
+    return [(first.R.T @ g.R, first.R.T @ (g.t - first.t)) for g in frame.gt[1:]]
+
+
+def test_sequences_are_still_scenes_seen_by_a_moving_camera(renderer, box_ply, tmp_path) -> None:
+    out = tmp_path / "seq"
+    args = ["--n", "8", "--size", "160x120", "--workers", "1", "--quiet"]
+    run_synth(box_ply, out, *args, "--sequence", "4", "--objects-per-image", "2-2")
+    run_synth(box_ply, out, *args, "--sequence", "4", "--objects-per-image", "2-2")  # resumes
+    assert json.loads((out / "synth_settings.json").read_text())["sequence_frames"] == 4
+    data = BopDataset(out)
+    scenes = sorted({f.scene_id for f in data})
+    assert scenes == [0, 1] and len(data) == 8
+    compared = 0
+    for scene in scenes:
+        frames = sorted((f for f in data if f.scene_id == scene), key=lambda f: f.im_id)
+        both = [f for f in frames if len(f.gt) == 2]  # the same two boxes in the same order
+        for a, b in zip(both, both[1:], strict=False):
+            (Ra, ta), (Rb, tb) = relative_poses(a)[0], relative_poses(b)[0]
+            assert np.allclose(Ra, Rb, atol=1e-4) and np.allclose(ta, tb, atol=1e-2)  # still
+            step = np.linalg.norm(a.gt[0].t - b.gt[0].t) / (b.im_id - a.im_id)
+            assert 0.1 < step < 30.0  # the camera moves, a little per frame
+            compared += 1
+    assert compared >= 2
