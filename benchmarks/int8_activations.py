@@ -1,15 +1,19 @@
 """Does INT8 pay off on the nano when its SiLUs become ReLU or HardSwish? Network time only.
 
-Builds the shipped model's network (bislim n, 8 LM-O classes, 480x640 input) once per
+Builds the shipped model's network (bislim n, 8 LM-O classes, 480x640 input; with
+``--backbone``, the same neck and heads on another backbone) once per
 activation (``activation:`` in a training config), exports it to ONNX, quantises it as
 ``bislim6d export --int8`` does (QDQ, uint8 activations, int8 per-channel weights,
 MinMax calibration on the 50 real ``splits/train_blocks.txt`` frames, head convs in fp32)
 and times fp32 and INT8 of every activation with onnxruntime in alternating rounds on
 one real LM-O frame. The networks are untrained (seeded initialisation): this measures
-speed only, which does not depend on the weights' values. Writes
-``benchmarks/results/int8_activations.{md,json}``.
+speed only, which does not depend on the weights' values. A pretrained backbone keeps
+its own activation (EfficientNet-Lite's ReLU6): the option swaps the neck's and heads'.
+Writes ``benchmarks/results/int8_activations.{md,json}`` (``int8_activations_BACKBONE``
+for another backbone).
 
-Usage: python benchmarks/int8_activations.py [--threads 2] [--rounds 6] [--out DIR]
+Usage: python benchmarks/int8_activations.py [--backbone efficientnet-lite0] [--threads 2]
+[--rounds 6] [--out DIR]
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import torch
 from _common import REPO, RESULTS, alternating_medians, calibration_folder, write_results
 
 from bislim6d.export.nn.blocks import ACTIVATIONS
-from bislim6d.export.nn.model import NetworkConfig, PoseNet
+from bislim6d.export.nn.model import BACKBONES, NetworkConfig, PoseNet
 from bislim6d.export.onnx_export import export_onnx
 from bislim6d.export.quantize import quantize_int8
 from bislim6d.runtime.contract import ModelSpec
@@ -36,11 +40,14 @@ SHIPPED = REPO / "models" / "bislim6d_lmo_n.onnx"
 
 
 def export_variant(
-    spec: ModelSpec, activation: str, work: Path, calibration: Path
+    spec: ModelSpec, backbone: str, activation: str, work: Path, calibration: Path
 ) -> tuple[Path, Path]:
-    """(fp32, INT8) ONNX files of the network ``spec`` describes, with ``activation``."""
+    """(fp32, INT8) ONNX files of the network ``spec`` describes on ``backbone``, with
+    ``activation``."""
     torch.manual_seed(0)
-    config = NetworkConfig("bislim", "n", len(spec.obj_ids), activation=activation)
+    config = NetworkConfig(
+        "bislim", "n", len(spec.obj_ids), backbone=backbone, activation=activation
+    )
     fp32, int8 = work / f"{activation}.onnx", work / f"{activation}_int8.onnx"
     export_onnx(PoseNet(config).eval(), spec, fp32)
     quantize_int8(fp32, int8, calibration, limit=50)
@@ -49,6 +56,7 @@ def export_variant(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--backbone", choices=BACKBONES, default="cspdarknet")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
     parser.add_argument("--out", type=Path, default=RESULTS)
@@ -59,7 +67,7 @@ def main() -> None:
     options = session_options(args.threads)
     sessions = {}
     for activation in ACTIVATIONS:
-        files = export_variant(shipped.spec, activation, work, calibration)
+        files = export_variant(shipped.spec, args.backbone, activation, work, calibration)
         for precision, path in zip(("fp32", "int8"), files, strict=True):
             sessions[activation, precision] = ort.InferenceSession(
                 str(path), options, providers=["CPUExecutionProvider"]
@@ -76,12 +84,19 @@ def main() -> None:
         }
         for activation in ACTIVATIONS
     ]
+    shipped_backbone = args.backbone == "cspdarknet"
+    option = "" if shipped_backbone else f" --backbone {args.backbone}"
+    network = (
+        "the shipped network's architecture"
+        if shipped_backbone
+        else (f"the shipped network's neck and heads on {args.backbone}")
+    )
     lines = [
         "# INT8 on the nano with SiLU, ReLU or HardSwish (onnxruntime, network only)",
         "",
-        f"`python benchmarks/int8_activations.py --threads {args.threads} --rounds "
-        f"{args.rounds}`: the shipped network's architecture (untrained) at 640x480, one "
-        "real LM-O frame, alternating rounds, medians.",
+        f"`python benchmarks/int8_activations.py{option} --threads {args.threads} --rounds "
+        f"{args.rounds}`: {network} (untrained) at 640x480, one real LM-O frame, "
+        "alternating rounds, medians.",
         "",
         "| activation | fp32 ms | INT8 ms | INT8 vs fp32 |",
         "|---|---:|---:|---:|",
@@ -90,8 +105,14 @@ def main() -> None:
         f"| {r['activation']} | {r['fp32_ms']:.1f} | {r['int8_ms']:.1f} | {r['speedup']:.2f}x |"
         for r in rows
     ]
-    record = {"threads": args.threads, "rounds": args.rounds, "rows": rows}
-    write_results("int8_activations", record, lines, args.out)
+    record = {
+        "backbone": args.backbone,
+        "threads": args.threads,
+        "rounds": args.rounds,
+        "rows": rows,
+    }
+    name = "int8_activations" if shipped_backbone else f"int8_activations_{args.backbone}"
+    write_results(name, record, lines, args.out)
 
 
 if __name__ == "__main__":
