@@ -89,7 +89,7 @@ def main() -> None:
     network = (
         "the shipped network's architecture"
         if shipped_backbone
-        else (f"the shipped network's neck and heads on {args.backbone}")
+        else f"the shipped network's neck and heads on {args.backbone}"
     )
     lines = [
         "# INT8 on the nano with SiLU, ReLU or HardSwish (onnxruntime, network only)",

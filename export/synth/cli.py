@@ -241,7 +241,7 @@ def synth(
     layout = Layout(out, split, _scene_size(scene_size, sequence_frames), fmt)
     job = SynthJob(
         K.tolist(), size, seed, scene, tuple(str(p.resolve()) for p in backgrounds), layout,
-        sequence_frames or 0,
+        sequence_frames is not None,
     )  # fmt: skip
     settings = {"n": n_images, "objects": [o.obj_id for o in objects], **job.settings()}
     _check_renderer(size)

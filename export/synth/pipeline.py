@@ -39,7 +39,13 @@ from .renderer import Lighting, Renderer, RoomLighting
 from .scene import Placed, SceneConfig, sample_scene
 from .sensor import Sensor
 from .sequence import sample_camera_path, seen_from
-from .tabletop import TabletopAssets, TabletopConfig, restable, sample_tabletop
+from .tabletop import (
+    TabletopAssets,
+    TabletopConfig,
+    TabletopScene,
+    restable,
+    sample_tabletop,
+)
 from .textures import TextureBank
 from .writer import Layout
 
@@ -57,9 +63,9 @@ class SynthJob:
         backgrounds: background image paths (empty: procedural backgrounds); in table-top
             scenes they are also the photo textures.
         layout: where the files go.
-        sequence_frames: 0: independent images; N: table-top scenes in sequences of N
-            frames, one per scene folder (``layout.scene_size`` is N): one still scene
-            seen by a camera moving smoothly (``sequence``).
+        sequences: table-top scenes in sequences, each scene folder (``layout.scene_size``
+            frames) one still scene seen by a camera moving smoothly (``sequence``);
+            False: independent images.
     """
 
     K: list
@@ -68,7 +74,7 @@ class SynthJob:
     scene: SceneConfig | TabletopConfig
     backgrounds: tuple[str, ...]
     layout: Layout
-    sequence_frames: int = 0
+    sequences: bool = False
 
     def settings(self) -> dict:
         """JSON-able description used to refuse resuming with different settings."""
@@ -80,8 +86,8 @@ class SynthJob:
             "backgrounds": list(self.backgrounds), "format": self.layout.fmt,
             "scene_size": self.layout.scene_size, "split": self.layout.split,
         }  # fmt: skip
-        if self.sequence_frames:  # datasets of independent images keep their settings
-            settings["sequence_frames"] = self.sequence_frames
+        if self.sequences:  # datasets of independent images keep their settings
+            settings["sequence_frames"] = self.layout.scene_size
         return settings
 
 
@@ -143,21 +149,26 @@ class ImageRenderer:
     ) -> tuple[list[Placed], Lighting | RoomLighting, np.ndarray]:
         """The scene, its lighting and the (H, W, 3) uint8 background of one image."""
         if self.tabletop is not None:
-            scene = sample_tabletop(rng, self.job.scene, self.tabletop)
-            light = sample_room_lighting(rng, scene.R_wc)
-            return scene.placed, light, self.backgrounds.sample(rng)
+            scene, light, background = self._tabletop_scene(rng)
+            return scene.placed, light, background
         placed = sample_scene(rng, self.job.scene, self.objects, self.K, self.job.size)
         light = sample_lighting(rng)
         return placed, light, self.backgrounds.sample(rng)
 
+    def _tabletop_scene(
+        self, rng: np.random.Generator
+    ) -> tuple[TabletopScene, RoomLighting, np.ndarray]:
+        """A table-top scene, its lighting and the (H, W, 3) uint8 background."""
+        scene = sample_tabletop(rng, self.job.scene, self.tabletop)
+        light = sample_room_lighting(rng, scene.R_wc)
+        return scene, light, self.backgrounds.sample(rng)
+
     def compose_sequence_frame(self, index: int) -> tuple[list[Placed], RoomLighting, np.ndarray]:
         """``compose`` for image ``index`` of a sequence: its sequence's scene, lighting
         and background (drawn from (seed, sequence, frames)) seen from its frame's camera."""
-        frames = self.job.sequence_frames
+        frames = self.job.layout.scene_size
         rng = np.random.default_rng([self.job.seed, index // frames, frames])
-        scene = sample_tabletop(rng, self.job.scene, self.tabletop)
-        light = sample_room_lighting(rng, scene.R_wc)
-        background = self.backgrounds.sample(rng)
+        scene, light, background = self._tabletop_scene(rng)
         path = sample_camera_path(rng, self.job.scene, scene.target)
         placed, light = seen_from(scene, light, *path.camera(index % frames))
         return placed, light, background
@@ -170,7 +181,7 @@ class ImageRenderer:
     def render(self, index: int) -> RenderedImage:
         """Image ``index`` with its masks and BOP record (not written)."""
         rng = np.random.default_rng([self.job.seed, index])
-        if self.job.sequence_frames:
+        if self.job.sequences:
             placed, light, background = self.compose_sequence_frame(index)
         else:
             placed, light, background = self.compose(rng)
