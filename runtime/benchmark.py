@@ -158,6 +158,7 @@ def benchmark_estimator(
         "image_size": list(images[0].shape[:2]),
         "pnp": estimator.postprocessor.pnp.method,
         "pose": estimator.postprocessor.pose,
+        "refine": estimator.refine,
         "passes": passes,
     }
     result = summarize(_time(run, warmup, runs), settings)

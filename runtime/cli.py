@@ -30,6 +30,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
                   "Time each stage of the pipeline on this CPU."),
     "eval": ("bislim6d.runtime.commands.evaluate", "evaluate",
              "Score a model on a BOP dataset (2D projection, ADD(-S), 5cm5deg)."),
+    "contours": ("bislim6d.runtime.commands.contours", "contours",
+                 "Build the contour models that --refine region aligns with images."),
     "info": ("bislim6d.runtime.commands.info", "info",
              "Describe a bislim6d ONNX model."),
     "show": ("bislim6d.runtime.commands.show", "show",

@@ -21,6 +21,7 @@ class Detection:
         t: (3,) mm translation model -> camera (zeros when ``pose_ok`` is False).
         box: (4,) float64 x0, y0, x1, y1 px spanned by the keypoints.
         pose_ok: whether PnP found a plausible pose.
+        track_id: the object's track when tracking (``tracking.Tracker``), else None.
     """
 
     class_id: int
@@ -32,10 +33,12 @@ class Detection:
     t: np.ndarray
     box: np.ndarray
     pose_ok: bool
+    track_id: int | None = None
 
     def to_json(self) -> dict:
-        """A JSON-serialisable dict (lists of floats; R row-major)."""
-        return {
+        """A JSON-serialisable dict (lists of floats; R row-major); ``track_id`` only
+        when tracking."""
+        fields = {
             "class_id": int(self.class_id),
             "obj_id": int(self.obj_id),
             "name": self.name,
@@ -46,3 +49,6 @@ class Detection:
             "R": self.R.tolist() if self.pose_ok else None,
             "t": self.t.tolist() if self.pose_ok else None,
         }
+        if self.track_id is not None:
+            fields["track_id"] = int(self.track_id)
+        return fields

@@ -11,17 +11,20 @@ import numpy as np
 
 from . import checks
 from .camera import check_camera, load_camera
+from .contours import contour_sidecar_path, load_contour_models
 from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, INPUT_NAME, OUTPUT_NAME
 from .detection import Detection
-from .errors import CameraError, ModelFormatError, first_line
+from .errors import CameraError, ModelFormatError, OptionError, first_line
 from .image import to_bgr8
 from .letterbox import Letterbox, input_tensor
 from .model import load_model
 from .openvino_backend import OpenVinoSession
 from .pnp import PnPSolver
 from .postprocess import PostProcessor, Timings
+from .region import RegionRefiner
 
-STAGES = ("preprocess", "inference", "postprocess", "pnp")
+#: Pose refinements: None (none), "lm" (keypoint Levenberg-Marquardt), "region" (contour).
+REFINE_MODES = (None, "lm", "region")
 #: Test-time augmentation: (dx, dy) input px by which each pass shifts the image in its
 #: letterbox. Half a cell of the finest (stride 8) grid along the diagonal, both ways, so
 #: every grid level sees the object at other sub-cell positions.
@@ -41,7 +44,10 @@ class PoseEstimator:
         threads: inference threads (1..``model.MAX_THREADS``), default
             ``os.cpu_count()``.
         pnp: PnP method, one of ``pnp.PNP_METHODS``.
-        refine: refine each pose with ``solvePnPRefineLM``.
+        refine: None, or how each pose is refined: ``"lm"`` (``solvePnPRefineLM`` on the
+            keypoints) or ``"region"`` (aligning the object's contour with the image,
+            ``region.py``; needs the contour sidecar beside the model, see
+            ``contours.contour_sidecar_path``).
         max_detections: at most this many detections per image (>= 1).
         tta: test-time augmentation: run the network on the image shifted by each of
             ``TTA_SHIFTS`` and fuse all passes' candidates in one NMS (about
@@ -77,7 +83,7 @@ class PoseEstimator:
         iou: float = DEFAULT_IOU,
         threads: int | None = None,
         pnp: str = "sqpnp",
-        refine: bool = False,
+        refine: str | None = None,
         max_detections: int = DEFAULT_MAX_DETECTIONS,
         tta: bool = False,
         max_per_class: int | None = None,
@@ -85,7 +91,10 @@ class PoseEstimator:
         precision: str = "f32",
         pose: str | None = None,
     ) -> None:
-        solver = PnPSolver(pnp, checks.flag("refine", refine))
+        if refine not in REFINE_MODES:
+            raise OptionError(f"unknown refinement {refine!r}; choose from {REFINE_MODES}")
+        solver = PnPSolver(pnp, refine == "lm")
+        self.refine = refine
         self.shifts = TTA_SHIFTS if checks.flag("tta", tta) else NO_SHIFT
         cv2.setNumThreads(1)
         self.model_path = Path(model_path)
@@ -100,7 +109,13 @@ class PoseEstimator:
         self.postprocessor = PostProcessor(
             self.spec, conf, iou, solver, max_detections, max_per_class, pose
         )
+        self.region_refiner = self._region_refiner() if refine == "region" else None
         self._local = threading.local()
+
+    def _region_refiner(self) -> RegionRefiner:
+        """The refiner over the model's contour sidecar (ModelFormatError without one)."""
+        sidecar = contour_sidecar_path(self.model_path)
+        return RegionRefiner(load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters))
 
     @property
     def threads(self) -> int:
@@ -151,7 +166,7 @@ class PoseEstimator:
                 estimator's camera.
 
         Sets this thread's ``last_timings``: ms for preprocess, inference (both summed over
-        the TTA passes), postprocess, pnp.
+        the TTA passes), postprocess, pnp, and refine with ``refine="region"``.
         """
         K = self.camera if camera is None else check_camera(camera, "camera")
         if K is None:
@@ -160,7 +175,8 @@ class PoseEstimator:
                 "pass camera=K or a camera JSON"
             )
         start = time.perf_counter()
-        inputs = self._inputs(to_bgr8(image), self.shifts)
+        bgr = to_bgr8(image)
+        inputs = self._inputs(bgr, self.shifts)
         preprocessed = time.perf_counter()
         passes = [(self.infer(tensor), letterbox) for tensor, letterbox in inputs]
         inferred = time.perf_counter()
@@ -170,4 +186,8 @@ class PoseEstimator:
             "inference": 1e3 * (inferred - preprocessed),
             **post_timings,
         }
+        if self.region_refiner is not None:
+            refine_start = time.perf_counter()
+            detections = self.region_refiner(bgr, K, detections)
+            self._local.timings["refine"] = 1e3 * (time.perf_counter() - refine_start)
         return detections

@@ -22,6 +22,7 @@ from .options import (
     MAX_PER_CLASS_OPTION,
     POSE_OPTION,
     PRECISION_OPTION,
+    REFINE_OPTION,
     THREADS_OPTION,
     TTA_OPTION,
 )
@@ -74,16 +75,20 @@ from .options import (
     "and report the network's fraction of it (needs --gflops and the onnx package).",
 )
 @POSE_OPTION
+@REFINE_OPTION
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_class,
               backends, precision, postprocess_only, objects, size, gflops, peak,
-              pose, as_json) -> None:  # fmt: skip
+              pose, refine, as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
     Stages: preprocess (letterbox, HWC->CHW, /255), inference (the backend), postprocess
-    (decode + NMS + mapping to image pixels), pnp. With --postprocess-only, MODEL is
+    (decode + NMS + mapping to image pixels), pnp, and refine with --refine region (lm
+    runs inside pnp). With --postprocess-only, MODEL is
     optional: without it a generated 10-class model of --size x --size input is used.
     """
+    if postprocess_only and refine is not None:
+        raise click.UsageError("--refine times the whole pipeline: leave out --postprocess-only")
     if postprocess_only:
         if model is not None:
             spec = load_model(model, threads=1)[1]
@@ -103,7 +108,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
         for backend in dict.fromkeys(backends):  # each once, in the order given
             estimator = PoseEstimator(
                 model, threads=threads, pnp=pnp_method, tta=tta, max_per_class=max_per_class,
-                backend=backend, precision=precision, pose=pose,
+                backend=backend, precision=precision, pose=pose, refine=refine,
             )  # fmt: skip
             if estimator.camera is None:  # any camera will do for timing
                 estimator.camera = SYNTHETIC_K

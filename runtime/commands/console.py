@@ -36,9 +36,9 @@ MAX_PIXELS_OPTION = click.option(
 )
 
 
-def progress(items: Iterable, desc: str, total: int | None = None) -> tqdm:
+def progress(items: Iterable, desc: str, total: int | None = None, unit: str = "img") -> tqdm:
     """A progress bar over ``items`` on stderr, disabled when stderr is not a terminal."""
-    return tqdm(items, total=total, unit="img", desc=desc, file=sys.stderr, disable=None)
+    return tqdm(items, total=total, unit=unit, desc=desc, file=sys.stderr, disable=None)
 
 
 def echo_above(line: str) -> None:

@@ -16,8 +16,16 @@ from ..estimator import PoseEstimator
 from ..image import read_image
 from ..results import check_writable_file, write_text_atomic
 from ..signals import stop_on_signals
+from ..tracking import Tracker
 from .console import IMAGE_ERRORS, MAX_PIXELS_OPTION, count, list_problems, progress
-from .options import MODEL_ARGUMENT, model_options, split_options, timing_summary
+from .options import (
+    MODEL_ARGUMENT,
+    check_track_refine,
+    model_options,
+    split_options,
+    timing_summary,
+    track_options,
+)
 
 
 @click.command("eval")
@@ -36,40 +44,47 @@ from .options import MODEL_ARGUMENT, model_options, split_options, timing_summar
     help="Also write the full report (per instance) as JSON here ('-' for stdout: then "
     "stdout holds the JSON alone, the table goes to stderr).",
 )
+@track_options
 @MAX_PIXELS_OPTION
 @model_options
-def evaluate(model, bop_dir, split, split_file, targets, json_path, max_pixels, conf, iou,
-             threads, pnp_method, refine, max_det, max_per_class, tta, backend,
-             precision, pose) -> None:  # fmt: skip
+def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detect_every,
+             max_pixels, conf, iou, threads, pnp_method, refine, max_det, max_per_class, tta,
+             backend, precision, pose) -> None:  # fmt: skip
     """Score MODEL on BOP_DIR: 2D projection 5 px, ADD(-S) 0.1 d, 5cm5deg, recall.
 
     Each image is processed with its own camera from scene_camera.json. Metrics use the
     meshes of BOP_DIR/models_eval when present, else BOP_DIR/models. Images that cannot
-    be read are listed and scored as missed (exit code 1).
+    be read are listed and scored as missed (exit code 1). With --track each scene is one
+    sequence, its frames in image id order.
     """
+    check_track_refine(track, refine)
     to_stdout = json_path is not None and str(json_path) == "-"
     if json_path is not None and not to_stdout:
         check_writable_file(json_path)  # fail now, not after the evaluation
     dataset = BopDataset(bop_dir, split, split_file)
     target_list = evaluation.read_targets(targets) if targets else None
     estimator = PoseEstimator(
-        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision, pose,
+        model, None, conf, iou, threads, pnp_method, "region" if track else refine, max_det,
+        tta, max_per_class, backend, precision, pose,
     )  # fmt: skip
+    trackers: dict[int, Tracker] = {}  # one per scene
     timings, failures = [], []
 
     def detect(frame: Frame) -> list[Detection]:
         stop.check()
         try:
             image = read_image(frame.rgb_path, max_pixels)
-            detections = estimator(image, camera=frame.K)
+            if track and frame.scene_id not in trackers:
+                trackers[frame.scene_id] = Tracker(estimator, detect_every)
+            poses = trackers[frame.scene_id] if track else estimator
+            detections = poses(image, camera=frame.K)
         except ImageReadError as exc:
             failures.append(str(exc))
             return []
         except IMAGE_ERRORS as exc:
             failures.append(f"{shown(frame.rgb_path)}: cannot process this image ({one_line(exc)})")
             return []
-        timings.append(estimator.last_timings)
+        timings.append(poses.last_timings)
         return detections
 
     frames = evaluation.frames_to_evaluate(dataset, target_list)

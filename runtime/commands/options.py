@@ -41,6 +41,12 @@ PRECISION_OPTION = click.option(
     "--precision", type=click.Choice(OPENVINO_PRECISIONS), default="f32", show_default=True,
     help="OpenVINO's inference precision (bf16 pays only on CPUs with bf16 units, e.g. AMX).",
 )  # fmt: skip
+REFINE_OPTION = click.option(
+    "--refine", type=click.Choice(["lm", "region"]), default=None,
+    help="Refine each pose: lm (Levenberg-Marquardt on the keypoints, solvePnPRefineLM) or "
+    "region (align the object's contour with the image; needs MODEL.contours.npz beside "
+    "the model, made by `bislim6d contours`) [default: no refinement].",
+)  # fmt: skip
 MAX_PER_CLASS_OPTION = click.option(
     "--max-per-class", type=click.IntRange(1), default=None, metavar="N",
     help="Keep at most N detections of each class per image, the best after NMS (1 for "
@@ -71,8 +77,7 @@ def model_options(command: Callable) -> Callable:
         THREADS_OPTION,
         click.option("--pnp", "pnp_method", type=click.Choice(PNP_METHODS), default="sqpnp",
                      show_default=True, help="PnP solver."),
-        click.option("--refine/--no-refine", default=False, show_default=True,
-                     help="Refine poses with Levenberg-Marquardt (solvePnPRefineLM)."),
+        REFINE_OPTION,
         click.option("--max-det", default=DEFAULT_MAX_DETECTIONS, show_default=True,
                      type=click.IntRange(1), help="At most this many detections per image."),
         MAX_PER_CLASS_OPTION,
@@ -84,6 +89,26 @@ def model_options(command: Callable) -> Callable:
     for decorator in reversed(decorators):
         command = decorator(command)
     return command
+
+
+def track_options(command: Callable) -> Callable:
+    """--track and --detect-every."""
+    command = click.option(
+        "--detect-every", default=10, show_default=True, type=click.IntRange(1), metavar="N",
+        help="With --track: run the network on every N-th frame (and after a track is lost).",
+    )(command)  # fmt: skip
+    return click.option(
+        "--track", is_flag=True,
+        help="Follow the objects through the frames in order (a video, images in name order, "
+        "a BOP scene): detect every --detect-every frames, refine from the last poses in "
+        "between (implies --refine region); detections get a track_id.",
+    )(command)  # fmt: skip
+
+
+def check_track_refine(track: bool, refine: str | None) -> None:
+    """--track refines by region: refuse --refine lm with it."""
+    if track and refine == "lm":
+        raise click.UsageError("--track follows objects by --refine region, not lm")
 
 
 def timing_summary(timings: list[dict[str, float]]) -> str:

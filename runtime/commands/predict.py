@@ -23,6 +23,7 @@ from ..outputs import (
 )
 from ..signals import StopRequest, stop_on_signals
 from ..sources import Source, SourceItem
+from ..tracking import Tracker
 from .console import (
     IMAGE_ERRORS,
     MAX_PIXELS_OPTION,
@@ -31,7 +32,13 @@ from .console import (
     list_problems,
     progress,
 )  # fmt: skip
-from .options import MODEL_ARGUMENT, model_options, timing_summary
+from .options import (
+    MODEL_ARGUMENT,
+    check_track_refine,
+    model_options,
+    timing_summary,
+    track_options,
+)
 from .predict_outputs import PredictOutputs
 
 
@@ -61,11 +68,12 @@ from .predict_outputs import PredictOutputs
 @click.option(
     "--verbose", "-v", is_flag=True, help="Print every detection's pose (t mm, rotation vector)."
 )
+@track_options
 @MAX_PIXELS_OPTION
 @model_options
-def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose,
-            max_pixels, conf, iou, threads, pnp_method, refine, max_det, max_per_class,
-            tta, backend, precision, pose) -> None:  # fmt: skip
+def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose, track,
+            detect_every, max_pixels, conf, iou, threads, pnp_method, refine, max_det,
+            max_per_class, tta, backend, precision, pose) -> None:  # fmt: skip
     """Estimate poses in SOURCE: an image, a folder, a quoted glob or a video.
 
     Writes annotated images, one JSON per image (json/NAME.EXT.json) and a BOP results
@@ -75,10 +83,11 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
     skipped; unreadable images are listed and the rest processed (exit code 1). Ctrl-C
     or SIGTERM stops after the current image, keeping everything finished.
     """
+    check_track_refine(track, refine)
     inputs = Source(source, recursive, max_pixels)
     estimator = PoseEstimator(
-        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision, pose,
+        model, None, conf, iou, threads, pnp_method, "region" if track else refine, max_det,
+        tta, max_per_class, backend, precision, pose,
     )  # fmt: skip
     cameras = ImageCameras(estimator.camera, load_camera(camera) if camera else None)
     if not cameras.available_for(inputs.files):
@@ -92,7 +101,8 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
     fps = inputs.frame_rate() if inputs.is_video else 30.0
     with stop_on_signals(f"everything finished is in {shown(folder)}") as stop:
         outputs = PredictOutputs(folder, estimator.spec, save_images, frame_ids, video, fps)
-        run = _Run(estimator, cameras, outputs, verbose)
+        poses = Tracker(estimator, detect_every) if track else estimator
+        run = _Run(poses, cameras, outputs, verbose)
         run.loop(inputs, stop)
         run.report(folder, inputs.skipped)
     if run.failures:
@@ -133,11 +143,12 @@ def pose_lines(name: str, detections: list[Detection]) -> list[str]:
 
 
 class _Run:
-    """One predict run: per image, camera, estimator and outputs; timings and failures."""
+    """One predict run: per image, camera, estimator (or tracker) and outputs; timings and
+    failures."""
 
     def __init__(
         self,
-        estimator: PoseEstimator,
+        estimator: PoseEstimator | Tracker,
         cameras: ImageCameras,
         outputs: PredictOutputs,
         verbose: bool,

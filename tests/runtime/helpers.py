@@ -1,4 +1,5 @@
-"""Test helpers: an encoder that inverts the contract's decoding, and constant ONNX models.
+"""Test helpers: an encoder that inverts the contract's decoding, constant ONNX models, and
+a box mesh with its silhouette.
 
 The encoder is written from the formulas in ``contract``'s docstring, independently of
 ``runtime.decode`` (it is the oracle the decoder is tested against).
@@ -14,7 +15,9 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from bislim6d.runtime.contract import ModelSpec
-from bislim6d.runtime.keypoints import box_keypoints
+from bislim6d.runtime.keypoints import box_keypoints, project
+from bislim6d.runtime.letterbox import Letterbox
+from bislim6d.runtime.ply import Mesh
 
 BACKGROUND_CONF_LOGIT = -12.0
 OBJECT_CONF_LOGIT = 6.0
@@ -120,6 +123,15 @@ def constant_model(path: Path, spec: ModelSpec, raw: np.ndarray, opset: int = 17
     return path
 
 
+def encoded_model(path, spec, K, image_size, objects, neighbours=True):
+    """A constant model emitting objects [(class_id, R, t)] seen by camera K in an (h, w) image."""
+    letterbox = Letterbox.fit(image_size, spec.input_size)
+    encoded = [
+        (c, letterbox.to_input(project(spec.keypoints_3d[c], R, t, K))) for c, R, t in objects
+    ]
+    return constant_model(path, spec, encode_objects(spec, encoded, neighbours))
+
+
 def make_spec(num_classes: int = 3, input_size=(416, 416), anchors=None, camera=None) -> ModelSpec:
     """A small model description with boxes of a few sizes."""
     sizes = np.array([[80.0, 100.0, 90.0], [150.0, 60.0, 120.0], [60.0, 60.0, 200.0]])
@@ -155,3 +167,58 @@ def square_keypoints(low: float, size: float) -> np.ndarray:
     (corner i at x = low + size * (i >> 2 & 1), y = low + size * (i >> 1 & 1))."""
     corners = [[low + size * (i >> 2 & 1), low + size * (i >> 1 & 1)] for i in range(8)]
     return np.array([[low + size / 2, low + size / 2], *corners])
+
+
+def box_mesh(size_mm, cells: int = 8) -> Mesh:
+    """A closed box of edge lengths (3,) mm, centred, each face a grid of ``cells`` x
+    ``cells`` squares (two outward triangles each), so that its vertices are dense like a
+    scanned mesh's."""
+    steps = np.linspace(-0.5, 0.5, cells + 1)
+    u, v = (a.ravel() for a in np.meshgrid(steps, steps, indexing="ij"))
+    n = cells + 1
+    quads = [(i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1)
+             for i in range(cells) for j in range(cells)]  # fmt: skip
+    vertices, faces = [], []
+    for axis in range(3):
+        for side in (-0.5, 0.5):
+            face = np.insert(np.column_stack([u, v]), axis, side, axis=1)
+            # (u, v) runs counter-clockwise seen from outside on the + side of axes 0 and 2
+            # and on the - side of axis 1: flip the others
+            flip = (side < 0) != (axis == 1)
+            base = len(vertices) * n * n
+            for a, b, c, d in quads:
+                tris = ((a, b, c), (a, c, d))
+                faces += [(base + x, base + z, base + y) if flip else (base + x, base + y,
+                          base + z) for x, y, z in tris]  # fmt: skip
+            vertices.append(face)
+    return Mesh(np.vstack(vertices) * np.asarray(size_mm, float), np.array(faces, np.int64))
+
+
+def coverage(
+    mesh: Mesh, R: np.ndarray, t: np.ndarray, K: np.ndarray, shape, supersampling: int = 8
+) -> np.ndarray:
+    """(H, W) float32 in [0, 1]: the share of each pixel that ``mesh`` at pose (R (3, 3),
+    t (3,) mm) covers in camera K (drawn ``supersampling`` times finer, then averaged:
+    OpenCV's fill grows a polygon by up to a pixel, a bias that becomes 1/8 px here)."""
+    s = supersampling
+    uvw = (mesh.vertices @ R.T + t) @ K.T
+    fine = (uvw[:, :2] / uvw[:, 2:]) * s + (s - 1) / 2  # pixel centre i -> fine s i + 3.5
+    pixels = np.round(fine * 16).astype(np.int32)
+    mask = np.zeros((shape[0] * s, shape[1] * s), np.float32)
+    for triangle in pixels[mesh.faces]:  # one by one: fillPoly would XOR overlapping faces
+        cv2.fillConvexPoly(mask, triangle, 1.0, shift=4)
+    return cv2.resize(mask, (shape[1], shape[0]), interpolation=cv2.INTER_AREA)
+
+
+def silhouette(mesh: Mesh, R: np.ndarray, t: np.ndarray, K: np.ndarray, shape) -> np.ndarray:
+    """(H, W) bool: the pixels that ``mesh`` at pose (R, t) covers at least half of."""
+    return coverage(mesh, R, t, K, shape) >= 0.5
+
+
+def box_scene(rng: np.random.Generator, mesh: Mesh, R, t, K, shape) -> np.ndarray:
+    """(H, W, 3) BGR uint8: ``mesh`` at pose (R, t) drawn reddish and noisy on a noisy
+    green background, anti-aliased at its outline."""
+    background = rng.normal((60, 140, 60), 20, (*shape, 3))
+    box = rng.normal((50, 60, 190), 20, (*shape, 3))
+    alpha = coverage(mesh, R, t, K, shape)[..., None]
+    return np.clip(alpha * box + (1 - alpha) * background, 0, 255).astype(np.uint8)

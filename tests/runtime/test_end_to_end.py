@@ -21,22 +21,12 @@ from bislim6d.runtime.estimator import TTA_SHIFTS, PoseEstimator
 from bislim6d.runtime.evaluation import evaluate
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.keypoints import project
-from bislim6d.runtime.letterbox import Letterbox
 
 from .bop_fixture import write_bop_dataset
-from .helpers import constant_model, encode_objects, make_spec, rotation, rotation_error_deg
+from .helpers import encoded_model, make_spec, rotation, rotation_error_deg
 
 MAX_ROTATION_ERROR_DEG = 0.5
 MAX_RELATIVE_TRANSLATION_ERROR = 0.01
-
-
-def encoded_model(path, spec, K, image_size, objects, neighbours=True):
-    """A constant model emitting objects [(class_id, R, t)] seen by camera K in an (h, w) image."""
-    letterbox = Letterbox.fit(image_size, spec.input_size)
-    encoded = [
-        (c, letterbox.to_input(project(spec.keypoints_3d[c], R, t, K))) for c, R, t in objects
-    ]
-    return constant_model(path, spec, encode_objects(spec, encoded, neighbours))
 
 
 def assert_poses_recovered(detections, spec, objects):

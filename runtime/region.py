@@ -1,0 +1,284 @@
+"""Region-based pose refinement (after SRT3D, Stoiber et al. 2020/2022), numpy + OpenCV.
+
+From a pose, the contour points of the nearest view of the object's sparse viewpoint
+model (``contours.py``) are projected into the image. Along each point's projected
+outward normal a correspondence line is sampled; per-pixel foreground probabilities come
+from colour histograms (5 bits per channel) of the pixels along the lines just inside
+and just outside the projected outline. Each line gives a distribution over where the
+real contour crosses it (the product of smoothed step functions), and one Gauss-Newton
+step moves the pose so that the projected contour goes to the lines' mean crossings,
+each weighted by the inverse variance of its crossing and a Cauchy weight of its
+distance. Steps run coarse to fine (line segments of 2 px, then 1 px), with a Tikhonov
+prior that keeps each step small. Pixels covered by nearer detected objects (their
+projected outlines) count for neither side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+
+from .contours import ContourModel
+from .detection import Detection
+
+#: Colour quantisation of the histograms: 2**BITS levels per channel.
+HISTOGRAM_BITS = 5
+#: px: a contour point fits where its line's crossing is at most this far from it.
+FIT_PX = 1.5
+
+
+@dataclass(frozen=True)
+class RegionSettings:
+    """Knobs of the refinement. The defaults were chosen on rendered frames and on the
+    real ``train_blocks`` frames (from ground-truth poses perturbed by 8 degrees and 4% of
+    depth), never on ``val_blocks``.
+
+    Attributes:
+        scales: px per line segment, one Gauss-Newton step each, coarse to fine; the
+            colour histograms are taken afresh whenever the scale changes.
+        segments: samples per correspondence line.
+        slope: px, smoothness of the step functions (per segment).
+        step_contrast: how sure a step function is of its side, in (0, 0.5).
+        rotation_prior: 1/rad^2 Tikhonov weight of a step's rotation.
+        translation_prior: 1/mm^2 Tikhonov weight of a step's translation.
+        ring: px, how far inside and outside the contour the histograms look.
+        robust: Cauchy weights on the lines' crossings, scale ``robust`` x the segment
+            length in px (0: plain least squares).
+    """
+
+    scales: tuple[float, ...] = (2.0, 1.0, 1.0, 1.0, 1.0)
+    segments: int = 16
+    slope: float = 0.5
+    step_contrast: float = 0.45
+    rotation_prior: float = 100.0
+    translation_prior: float = 0.01
+    ring: int = 20
+    robust: float = 2.0
+
+
+class RegionRefiner:
+    """Refines detections' poses against the image's regions.
+
+    Args:
+        models: {obj_id: ContourModel} (from a contour sidecar).
+        settings: RegionSettings.
+    """
+
+    def __init__(self, models: dict[int, ContourModel], settings: RegionSettings | None = None):
+        self.models = models
+        self.settings = settings or RegionSettings()
+
+    def __call__(
+        self, image: np.ndarray, K: np.ndarray, detections: list[Detection]
+    ) -> list[Detection]:
+        """``refine``'s detections alone."""
+        return self.refine(image, K, detections)[0]
+
+    def refine(
+        self, image: np.ndarray, K: np.ndarray, detections: list[Detection]
+    ) -> tuple[list[Detection], list[float | None]]:
+        """Detections (same order) with refined R, t where they have a pose and a model,
+        and each one's fit quality (``refine_pose``; None where not refined).
+
+        Args:
+            image: (H, W, 3) BGR uint8.
+            K: (3, 3) intrinsics of ``image``.
+            detections: as the estimator returns them; ``obj_id`` picks the model.
+        """
+        posed = [i for i, d in enumerate(detections) if d.pose_ok and d.obj_id in self.models]
+        outlines = {i: self._outline(detections[i], K) for i in posed}
+        refined, quality = list(detections), [None] * len(detections)
+        for i in posed:
+            nearer = [
+                outlines[j] for j in posed if j != i and detections[j].t[2] < detections[i].t[2]
+            ]
+            R, t, quality[i] = self.refine_pose(image, K, detections[i], nearer)
+            refined[i] = replace(detections[i], R=R, t=t)
+        return refined, quality
+
+    def _outline(self, detection: Detection, K: np.ndarray) -> np.ndarray:
+        """(P, 2) px projected contour of a detection at its pose (its silhouette's outline)."""
+        model = self.models[detection.obj_id]
+        points = model.points[model.nearest_view(detection.R, detection.t)]
+        return _project(points @ detection.R.T + detection.t, K)
+
+    def refine_pose(
+        self,
+        image: np.ndarray,
+        K: np.ndarray,
+        detection: Detection,
+        occluders: list[np.ndarray],
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Refined R (3, 3), t (3,) mm of one detection, and the fit's quality in [0, 1]:
+        the share of its contour points whose line, at the last step, puts the image's
+        contour within ``FIT_PX`` of them (0 when the object left the image).
+
+        ``occluders``: outlines (P, 2) px of nearer objects, whose pixels are ignored.
+        """
+        s, model = self.settings, self.models[detection.obj_id]
+        R, t = detection.R.astype(np.float64), detection.t.astype(np.float64)
+        region, quality = None, 0.0
+        for k, scale in enumerate(s.scales):
+            view = model.nearest_view(R, t)
+            camera_points = model.points[view] @ R.T + t
+            normals = _image_normals(model.normals[view] @ R.T, camera_points, K)
+            if region is None or scale != s.scales[k - 1]:
+                outline = _project(camera_points, K)
+                region = _Region.around(image, outline, normals, occluders, s)
+                if region is None:
+                    break
+            offsets = (np.arange(s.segments) - (s.segments - 1) / 2) * scale
+            foreground = region.foreground_probability(_project(camera_points, K), normals, offsets)
+            mean, variance = _crossings(foreground, offsets, scale, s)
+            keep = np.isfinite(mean)
+            quality = float(np.sum(np.abs(mean[keep]) <= FIT_PX)) / len(mean)
+            if keep.sum() < 6:
+                break
+            J = _jacobian(camera_points[keep], t, normals[keep], K)
+            weight = 1.0 / (variance[keep] + scale**2)
+            if s.robust > 0:
+                weight = weight / (1.0 + (mean[keep] / (s.robust * scale)) ** 2)
+            prior = np.diag([s.rotation_prior] * 3 + [s.translation_prior] * 3)
+            hessian = (J.T * weight) @ J + prior
+            step = np.linalg.solve(hessian, (J.T * weight) @ mean[keep])
+            R = cv2.Rodrigues(step[:3])[0] @ R
+            t = t + step[3:]
+        return R, t, quality
+
+
+@dataclass
+class _Region:
+    """Colour statistics of one object's surroundings and the pixels to ignore.
+
+    Attributes:
+        offset: (2,) px of the crop's top-left corner in the image.
+        probability_map: (H, W) float32 P(foreground | colour) of each crop pixel, 0.5
+            on pixels of nearer objects.
+    """
+
+    offset: np.ndarray
+    probability_map: np.ndarray
+
+    @classmethod
+    def around(
+        cls,
+        image: np.ndarray,
+        outline: np.ndarray,
+        normals: np.ndarray,
+        occluders: list[np.ndarray],
+        settings: RegionSettings,
+    ) -> _Region | None:
+        """Colour histograms along the lines, 1..ring px inside ``outline`` (keeping only
+        pixels within it: lines across thin parts would reach the background) and outside
+        it (keeping only pixels outside); None when off the image or too few pixels."""
+        height, width = image.shape[:2]
+        margin = 2 * settings.ring + settings.segments * max(settings.scales)
+        low = np.maximum(np.floor(outline.min(axis=0) - margin), 0).astype(int)
+        high = np.minimum(np.ceil(outline.max(axis=0) + margin), [width, height]).astype(int)
+        if np.any(high - low < 8):
+            return None
+        crop = image[low[1] : high[1], low[0] : high[0]]
+        ignored = _fill(crop.shape[:2], [o - low for o in occluders]).astype(bool)
+        inside = _fill(crop.shape[:2], [outline - low]).astype(bool)
+        bins = _colour_bins(crop)
+        size = 1 << (3 * HISTOGRAM_BITS)
+        steps = np.arange(1, settings.ring + 1, dtype=np.float64)
+
+        def along(offsets: np.ndarray, within: bool) -> np.ndarray:
+            xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
+            xy = xy.astype(int).reshape(-1, 2)
+            ok = np.all((xy >= 0) & (xy < [crop.shape[1], crop.shape[0]]), axis=1)
+            x, y = xy[ok].T
+            keep = (inside[y, x] == within) & ~ignored[y, x]
+            return np.bincount(bins[y[keep], x[keep]], minlength=size).astype(np.float64)
+
+        fg, bg = along(-steps, True), along(steps, False)
+        if fg.sum() < 20 or bg.sum() < 20:
+            return None
+        fg, bg = fg / fg.sum(), bg / bg.sum()
+        posterior = (fg + 1e-6) / (fg + bg + 2e-6)
+        probability_map = posterior[bins].astype(np.float32)
+        probability_map[ignored] = 0.5
+        return cls(low.astype(np.float64), probability_map)
+
+    def foreground_probability(
+        self, points: np.ndarray, normals: np.ndarray, offsets: np.ndarray
+    ) -> np.ndarray:
+        """(P, M) P(foreground) at ``offsets`` (M,) px along each line (points, normals:
+        (P, 2)), bilinear between pixels; 0.5 (no information) off the crop and on
+        ignored pixels."""
+        xy = points[:, None, :] + offsets[None, :, None] * normals[:, None, :] - self.offset
+        map_x = xy[..., 0].astype(np.float32)
+        map_y = xy[..., 1].astype(np.float32)
+        return cv2.remap(
+            self.probability_map, map_x, map_y, cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT, borderValue=0.5,
+        ).astype(np.float64)  # fmt: skip
+
+
+def _fill(shape: tuple[int, int], polygons: list[np.ndarray]) -> np.ndarray:
+    """(H, W) uint8 mask, 255 inside any of ``polygons`` (each (P, 2) px)."""
+    mask = np.zeros(shape, np.uint8)
+    if polygons:
+        cv2.fillPoly(mask, [np.round(p * 16).astype(np.int32) for p in polygons], 255, shift=4)
+    return mask
+
+
+def _colour_bins(bgr: np.ndarray) -> np.ndarray:
+    """Histogram bin of each pixel (..., 3) uint8 -> (...) int64."""
+    q = (bgr >> (8 - HISTOGRAM_BITS)).astype(np.int64)
+    return (q[..., 0] << (2 * HISTOGRAM_BITS)) | (q[..., 1] << HISTOGRAM_BITS) | q[..., 2]
+
+
+def _project(camera_points: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(P, 3) mm camera frame -> (P, 2) px."""
+    uvw = camera_points @ K.T
+    return uvw[:, :2] / uvw[:, 2:3]
+
+
+def _image_normals(normals: np.ndarray, camera_points: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(P, 2) unit image directions of 3D normals (P, 3) at ``camera_points`` (P, 3) mm."""
+    tip = _project(camera_points + normals, K) - _project(camera_points, K)
+    return tip / np.maximum(np.linalg.norm(tip, axis=1, keepdims=True), 1e-9)
+
+
+def _crossings(
+    foreground: np.ndarray, offsets: np.ndarray, scale: float, settings: RegionSettings
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean (P,) and variance (P,) px of where each line's contour lies, along its normal.
+
+    Candidates sit halfway between samples; each one's likelihood is the product over
+    the samples of P(colour | side), the side given by a smoothed step at the candidate.
+    NaN where a line tells nothing (every sample uninformative).
+    """
+    candidates = (offsets[:-1] + offsets[1:]) / 2
+    x = (offsets[None, :] - candidates[:, None]) / scale  # (D, M) segments from the step
+    inside = 0.5 - settings.step_contrast * np.tanh(x / (2 * settings.slope))
+    p = foreground[:, None, :]  # (P, 1, M)
+    log_likelihood = np.log(inside * p + (1 - inside) * (1 - p)).sum(axis=2)  # (P, D)
+    log_likelihood -= log_likelihood.max(axis=1, keepdims=True)
+    posterior = np.exp(log_likelihood)
+    posterior /= posterior.sum(axis=1, keepdims=True)
+    mean = posterior @ candidates
+    variance = posterior @ candidates**2 - mean**2
+    informative = np.any(np.abs(foreground - 0.5) > 1e-6, axis=1)
+    return np.where(informative, mean, np.nan), variance
+
+
+def _jacobian(
+    camera_points: np.ndarray, t: np.ndarray, normals: np.ndarray, K: np.ndarray
+) -> np.ndarray:
+    """(P, 6) d(normal . projection) / d(rotation (3,) rad about the object's origin,
+    translation (3,) mm), all in the camera frame."""
+    x, y, z = camera_points.T
+    fx, fy = K[0, 0], K[1, 1]
+    zero = np.zeros_like(z)
+    d_project = np.stack(
+        [np.stack([fx / z, zero, -fx * x / z**2], 1), np.stack([zero, fy / z, -fy * y / z**2], 1)],
+        axis=1,
+    )  # (P, 2, 3)
+    along = np.einsum("pi,pij->pj", normals, d_project)  # (P, 3): d(n . u) / dX
+    arm = camera_points - t
+    return np.concatenate([np.cross(arm, along), along], axis=1)

@@ -1,0 +1,112 @@
+"""Following objects through a video or an ordered image sequence.
+
+``Tracker`` runs the network on the first frame and then on every ``detect_every``-th
+frame; on the frames in between it refines each tracked object's pose from its pose in
+the previous frame by region refinement alone (``region.py``), which costs milliseconds
+per object instead of a network pass. A track whose fit quality drops below
+``min_quality`` (the object moved too far, left the frame or got occluded) makes the
+next frame a detection frame. Each object keeps a track id from one detection frame to
+the next when a new detection of its class lies near its tracked position.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from . import checks
+from .camera import check_camera
+from .detection import Detection
+from .errors import CameraError, OptionError
+from .estimator import PoseEstimator
+from .image import to_bgr8
+from .keypoints import project
+from .nms import keypoint_boxes
+from .postprocess import Timings
+
+#: Tracked frames report these estimator stages as 0 ms, so every frame has the same keys.
+SKIPPED_STAGES = ("preprocess", "inference", "postprocess", "pnp")
+
+
+class Tracker:
+    """Poses through a sequence of frames: detect, then follow by region refinement.
+
+    Args:
+        estimator: a ``PoseEstimator`` made with ``refine="region"`` (its detections are
+            refined too).
+        detect_every: run the network on every N-th frame (1: on every frame).
+        min_quality: in [0, 1]; a tracked pose fitting worse (``RegionRefiner.refine_pose``)
+            makes the next frame a detection frame.
+
+    Call it on the frames in order, like the estimator: ``tracker(image, camera=K)``
+    returns the frame's detections, each with its ``track_id``; ``last_timings`` and
+    ``last_detected`` (whether the network ran) describe the last call. Not thread-safe:
+    a tracker follows one sequence.
+    """
+
+    def __init__(
+        self, estimator: PoseEstimator, detect_every: int = 10, min_quality: float = 0.3
+    ) -> None:
+        if estimator.region_refiner is None:
+            raise OptionError('tracking needs an estimator made with refine="region"')
+        self.estimator = estimator
+        self.detect_every = checks.count("detect_every", detect_every)
+        self.min_quality = checks.probability("min_quality", min_quality)
+        self.tracks: list[Detection] = []
+        self.last_timings: Timings = {}
+        self.last_detected = False
+        self._since_detection = 0
+        self._lost = True
+        self._ids = itertools.count()
+
+    def __call__(self, image: np.ndarray, camera: np.ndarray | None = None) -> list[Detection]:
+        """The frame's detections with track ids (see the class)."""
+        K = self.estimator.camera if camera is None else check_camera(camera, "camera")
+        if K is None:
+            raise CameraError("tracking: no camera intrinsics; pass camera=K")
+        self.last_detected = self._lost or self._since_detection % self.detect_every == 0
+        if self.last_detected:
+            self.tracks = self._matched(self.estimator(image, camera=K))
+            self.last_timings = dict(self.estimator.last_timings)
+            self._since_detection, self._lost = 1, False
+        else:
+            self.tracks = self._followed(to_bgr8(image), K)
+            self._since_detection += 1
+        return list(self.tracks)
+
+    def _followed(self, bgr: np.ndarray, K: np.ndarray) -> list[Detection]:
+        """The tracks refined on this frame from their last poses, keypoints re-projected."""
+        start = time.perf_counter()
+        refined, quality = self.estimator.region_refiner.refine(bgr, K, self.tracks)
+        followed = []
+        for detection, fit in zip(refined, quality, strict=True):
+            if fit is None:  # no pose or no contours: cannot be followed
+                continue
+            self._lost |= fit < self.min_quality
+            keypoints = project(self.estimator.spec.keypoints_3d[detection.class_id],
+                                detection.R, detection.t, K)  # fmt: skip
+            box = keypoint_boxes(keypoints[None])[0]
+            followed.append(replace(detection, keypoints=keypoints, box=box))
+        self._lost |= not followed  # nothing left to follow: look again
+        self.last_timings = dict.fromkeys(SKIPPED_STAGES, 0.0)
+        self.last_timings["refine"] = 1e3 * (time.perf_counter() - start)
+        return followed
+
+    def _matched(self, detections: list[Detection]) -> list[Detection]:
+        """New detections (same order) with track ids: an earlier track's when it is of the
+        same class and its centre lies within half the new box's diagonal (best-scoring
+        detections choose first), else a new one."""
+        previous = dict(enumerate(self.tracks))
+        track_ids = {}
+        for index in sorted(range(len(detections)), key=lambda i: -detections[i].score):
+            detection = detections[index]
+            best, best_distance = None, 0.5 * np.linalg.norm(detection.box[2:] - detection.box[:2])
+            for i, track in previous.items():
+                distance = np.linalg.norm(track.keypoints[0] - detection.keypoints[0])
+                if track.class_id == detection.class_id and distance <= best_distance:
+                    best, best_distance = i, distance
+            track_ids[index] = next(self._ids) if best is None else previous.pop(best).track_id
+        return [replace(d, track_id=track_ids[i]) for i, d in enumerate(detections)]

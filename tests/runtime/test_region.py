@@ -1,0 +1,67 @@
+"""Region refinement moves a perturbed pose towards the object's pose in the image, and
+leaves alone what it cannot refine."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from bislim6d.runtime.contours import build_contour_model
+from bislim6d.runtime.detection import Detection
+from bislim6d.runtime.region import RegionRefiner
+
+from .helpers import box_mesh, box_scene, rotation, rotation_error_deg
+
+SIZE = (80.0, 100.0, 60.0)
+K = np.array([[572.4, 0.0, 325.3], [0.0, 573.6, 242.0], [0.0, 0.0, 1.0]])
+SHAPE = (480, 640)
+OBJ_ID = 7
+
+
+@pytest.fixture(scope="module")
+def refiner():
+    model = build_contour_model(box_mesh(SIZE), float(np.linalg.norm(SIZE)), 300, 100)
+    return RegionRefiner({OBJ_ID: model})
+
+
+def _scene(rng, R, t):
+    return box_scene(rng, box_mesh(SIZE), R, t, K, SHAPE)
+
+
+def _detection(R, t, pose_ok=True, obj_id=OBJ_ID):
+    return Detection(0, obj_id, "box", 0.9, np.zeros((9, 2)), R, t, np.zeros(4), pose_ok)
+
+
+def test_perturbed_poses_are_pulled_back(refiner):
+    """Over 8 random box poses, started 6 degrees and 29 mm (4% of depth, 7 mm sideways)
+    off, the median errors shrink to under a quarter (translation) and under 40%
+    (rotation) of that."""
+    start_errors, errors = [], []
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        R, t = rotation(rng), np.array([30.0, -20.0, 700.0])
+        start_R = cv2.Rodrigues(np.radians(6) * np.array([0.6, 0.0, 0.8]))[0] @ R
+        start_t = t * 1.04 + [6.0, -4.0, 0.0]
+        (refined,) = refiner(_scene(rng, R, t), K, [_detection(start_R, start_t)])
+        start_errors.append((np.linalg.norm(start_t - t), rotation_error_deg(start_R, R)))
+        errors.append((np.linalg.norm(refined.t - t), rotation_error_deg(refined.R, R)))
+    (start_mm, start_deg), (mm, deg) = np.median(start_errors, 0), np.median(errors, 0)
+    assert mm < 0.25 * start_mm
+    assert deg < 0.4 * start_deg
+
+
+def test_the_true_pose_stays_put(refiner):
+    rng = np.random.default_rng(3)
+    R, t = rotation(rng), np.array([0.0, 10.0, 650.0])
+    (refined,) = refiner(_scene(rng, R, t), K, [_detection(R, t)])
+    assert np.linalg.norm(refined.t - t) < 5.0
+    assert rotation_error_deg(refined.R, R) < 2.0
+
+
+def test_detections_without_pose_or_contours_are_returned_as_they_are(refiner):
+    rng = np.random.default_rng(4)
+    R, t = rotation(rng), np.array([0.0, 0.0, 700.0])
+    image = _scene(rng, R, t)
+    detections = [_detection(R, t * 1.1, pose_ok=False), _detection(R, t * 1.1, obj_id=99)]
+    assert refiner(image, K, detections) == detections

@@ -1,0 +1,154 @@
+"""Region refinement and tracking through the commands: ``bislim6d contours`` builds the
+sidecar from a BOP mesh, ``--refine region`` uses it, ``--track`` follows a box that moves
+away from where a constant model keeps detecting it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from bislim6d.runtime.cli import cli
+from bislim6d.runtime.errors import ModelFormatError, OptionError
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.image import read_image
+from bislim6d.runtime.ply import write_ply
+from bislim6d.runtime.tracking import Tracker
+
+from .bop_fixture import write_bop_dataset
+from .helpers import box_mesh, box_scene, encoded_model, make_spec, rotation
+
+K = np.array([[572.4, 0.0, 325.3], [0.0, 573.6, 242.0], [0.0, 0.0, 1.0]])
+SHAPE = (480, 640)
+FRAMES = 6
+STEP_MM = 8.0  # the box moves this far along x per frame
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory):
+    """A BOP scene of a moving box (make_spec's class 0), its mesh, and a constant model
+    that detects the box where it is in frame 0, with the contour sidecar beside it."""
+    root = tmp_path_factory.mktemp("sequence")
+    spec = make_spec(1, input_size=(480, 640), camera=K)
+    size = np.ptp(spec.keypoints_3d[0][1:], axis=0)
+    rng = np.random.default_rng(0)
+    R = rotation(rng)
+    poses = [(R, np.array([-40.0 + STEP_MM * i, 10.0, 700.0])) for i in range(FRAMES)]
+    frames = [(box_scene(rng, box_mesh(size), R, t, K, SHAPE), K, [(0, R, t)]) for R, t in poses]
+    bop = write_bop_dataset(root / "bop", spec, frames)
+    write_ply(bop / "models" / "obj_000010.ply", box_mesh(size))
+    model = encoded_model(root / "model.onnx", spec, K, SHAPE, [(0, *poses[0])])
+    result = CliRunner().invoke(
+        cli, ["contours", str(model), str(bop / "models"), "--views", "300"]
+    )
+    assert result.exit_code == 0, result.output
+    assert (root / "model.contours.npz").is_file()
+    return root, model, poses
+
+
+def _error_line(*args) -> str:
+    """The one error line of a command run through the console entry point (exit code 2)."""
+    code = "from bislim6d.runtime.cli import main; main()"
+    command = [sys.executable, "-c", code, *map(str, args)]
+    proc = subprocess.run(command, capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr
+    (line,) = proc.stderr.strip().splitlines()
+    return line
+
+
+def _eval(model, bop, *options) -> dict:
+    args = ["eval", str(model), str(bop), "--json", "-", *options]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    return json.loads(result.stdout)["mean"]
+
+
+def test_tracking_follows_what_the_detections_lose(sequence):
+    root, model, poses = sequence
+    plain = _eval(model, root / "bop")
+    tracked = _eval(model, root / "bop", "--track", "--detect-every", str(FRAMES))
+    # the constant detection is 8 mm further off each frame: beyond 0.1 d (15.5 mm) from
+    # frame 2 on; tracking refines each frame from the last and stays close
+    assert plain["add_s_01d"] <= 2 / FRAMES
+    assert tracked["add_s_01d"] == 1.0
+
+
+def test_the_tracker_runs_the_network_every_n_frames_and_keeps_the_track_id(sequence):
+    root, model, poses = sequence
+    tracker = Tracker(PoseEstimator(model, refine="region"), detect_every=3)
+    images = sorted((root / "bop" / "test" / "000001" / "rgb").glob("*.png"))
+    detected, ids = [], []
+    for path in images:
+        (detection,) = tracker(read_image(path))
+        detected.append(tracker.last_detected)
+        ids.append(detection.track_id)
+        assert "refine" in tracker.last_timings
+    assert detected == [True, False, False, True, False, False]
+    assert ids == [0] * FRAMES
+
+
+def test_predict_track_writes_track_ids(sequence, tmp_path):
+    root, model, _ = sequence
+    rgb = root / "bop" / "test" / "000001" / "rgb"
+    args = ["predict", str(model), str(rgb), "--out", str(tmp_path / "p"), "--track"]
+    result = CliRunner().invoke(cli, [*args, "--detect-every", "2", "--no-save-images"])
+    assert result.exit_code == 0, result.output
+    documents = sorted((tmp_path / "p" / "json").glob("*.json"))
+    assert len(documents) == FRAMES
+    for document in documents:
+        (detection,) = json.loads(document.read_text())["detections"]
+        assert detection["track_id"] == 0
+
+
+def test_without_tracking_detections_have_no_track_id(sequence, tmp_path):
+    root, model, _ = sequence
+    image = root / "bop" / "test" / "000001" / "rgb" / "000000.png"
+    args = ["predict", str(model), str(image), "--out", str(tmp_path / "p"), "--no-save-images"]
+    assert CliRunner().invoke(cli, args).exit_code == 0
+    (document,) = (tmp_path / "p" / "json").glob("*.json")
+    (detection,) = json.loads(document.read_text())["detections"]
+    assert "track_id" not in detection
+
+
+def test_region_refinement_needs_the_sidecar(sequence, tmp_path):
+    _, model, _ = sequence
+    alone = tmp_path / "alone.onnx"
+    alone.write_bytes(model.read_bytes())
+    with pytest.raises(ModelFormatError, match="alone.contours.npz: no contour models"):
+        PoseEstimator(alone, refine="region")
+    image = sequence[0] / "bop" / "test" / "000001" / "rgb" / "000000.png"
+    error = _error_line("predict", alone, image, "--out", tmp_path / "p", "--refine", "region")
+    assert "alone.contours.npz: no contour models" in error and "bislim6d contours" in error
+
+
+@pytest.mark.parametrize("refine", [True, "region-based", 1])
+def test_unknown_refinements_are_refused(sequence, refine):
+    with pytest.raises(OptionError, match="unknown refinement"):
+        PoseEstimator(sequence[1], refine=refine)
+
+
+def test_tracking_needs_region_refinement(sequence):
+    with pytest.raises(OptionError, match='refine="region"'):
+        Tracker(PoseEstimator(sequence[1]))
+    args = ["predict", str(sequence[1]), "x.png", "--track", "--refine", "lm"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 2
+    assert "--track follows objects by --refine region" in result.output
+
+
+def test_contours_refuses_meshes_of_another_size(sequence, tmp_path):
+    root, model, _ = sequence
+    models = tmp_path / "models"
+    models.mkdir()
+    info = json.loads((root / "bop" / "models" / "models_info.json").read_text())
+    info["10"]["diameter"] *= 2
+    (models / "models_info.json").write_text(json.dumps(info))
+    write_ply(models / "obj_000010.ply", box_mesh((160.0, 200.0, 180.0)))
+    sidecar = root / "model.contours.npz"
+    before = sidecar.read_bytes()
+    assert "not the meshes it was trained on" in _error_line("contours", model, models)
+    assert sidecar.read_bytes() == before
