@@ -25,6 +25,9 @@ from .detection import Detection
 
 #: Colour quantisation of the histograms: 2**BITS levels per channel.
 HISTOGRAM_BITS = 5
+#: px the crop around an object reaches beyond its lines and ring (room for the pose to move
+#: before the histograms are taken afresh).
+CROP_SLACK_PX = 8
 #: px: a contour point fits where its line's crossing is at most this far from it.
 FIT_PX = 1.5
 
@@ -174,7 +177,8 @@ class _Region:
         pixels within it: lines across thin parts would reach the background) and outside
         it (keeping only pixels outside); None when off the image or too few pixels."""
         height, width = image.shape[:2]
-        margin = 2 * settings.ring + settings.segments * max(settings.scales)
+        # the lines' reach and the histograms' ring, with room for the pose to move
+        margin = max(settings.ring, settings.segments * max(settings.scales) / 2) + CROP_SLACK_PX
         low = np.maximum(np.floor(outline.min(axis=0) - margin), 0).astype(int)
         high = np.minimum(np.ceil(outline.max(axis=0) + margin), [width, height]).astype(int)
         if np.any(high - low < 8):
@@ -198,8 +202,8 @@ class _Region:
         if fg.sum() < 20 or bg.sum() < 20:
             return None
         fg, bg = fg / fg.sum(), bg / bg.sum()
-        posterior = (fg + 1e-6) / (fg + bg + 2e-6)
-        probability_map = posterior[bins].astype(np.float32)
+        posterior = ((fg + 1e-6) / (fg + bg + 2e-6)).astype(np.float32)
+        probability_map = posterior[bins]
         probability_map[ignored] = 0.5
         return cls(low.astype(np.float64), probability_map)
 
@@ -227,8 +231,8 @@ def _fill(shape: tuple[int, int], polygons: list[np.ndarray]) -> np.ndarray:
 
 
 def _colour_bins(bgr: np.ndarray) -> np.ndarray:
-    """Histogram bin of each pixel (..., 3) uint8 -> (...) int64."""
-    q = (bgr >> (8 - HISTOGRAM_BITS)).astype(np.int64)
+    """Histogram bin of each pixel (..., 3) uint8 -> (...) int32."""
+    q = (bgr >> (8 - HISTOGRAM_BITS)).astype(np.int32)
     return (q[..., 0] << (2 * HISTOGRAM_BITS)) | (q[..., 1] << HISTOGRAM_BITS) | q[..., 2]
 
 
@@ -256,8 +260,10 @@ def _crossings(
     candidates = (offsets[:-1] + offsets[1:]) / 2
     x = (offsets[None, :] - candidates[:, None]) / scale  # (D, M) segments from the step
     inside = 0.5 - settings.step_contrast * np.tanh(x / (2 * settings.slope))
-    p = foreground[:, None, :]  # (P, 1, M)
-    log_likelihood = np.log(inside * p + (1 - inside) * (1 - p)).sum(axis=2)  # (P, D)
+    # P(colour | side) = inside p + (1 - inside)(1 - p) = (1 - inside) + (2 inside - 1) p
+    p = foreground.astype(np.float32)[:, None, :]  # (P, 1, M)
+    factors = (1 - inside).astype(np.float32) + (2 * inside - 1).astype(np.float32) * p
+    log_likelihood = np.log(factors).sum(axis=2, dtype=np.float64)  # (P, D)
     log_likelihood -= log_likelihood.max(axis=1, keepdims=True)
     posterior = np.exp(log_likelihood)
     posterior /= posterior.sum(axis=1, keepdims=True)

@@ -3,10 +3,11 @@
 ``Tracker`` runs the network on the first frame and then on every ``detect_every``-th
 frame; on the frames in between it refines each tracked object's pose from its pose in
 the previous frame by region refinement alone (``region.py``), which costs milliseconds
-per object instead of a network pass. A track whose fit quality drops below
-``min_quality`` (the object moved too far, left the frame or got occluded) makes the
-next frame a detection frame. Each object keeps a track id from one detection frame to
-the next when a new detection of its class lies near its tracked position.
+per object instead of a network pass. A track whose fit quality falls below
+``keep_ratio`` times its quality on its first followed frame (the object moved too far,
+left the frame or got occluded) makes the next frame a detection frame. Each object
+keeps a track id from one detection frame to the next when a new detection of its class
+lies near its tracked position.
 """
 
 from __future__ import annotations
@@ -38,8 +39,10 @@ class Tracker:
         estimator: a ``PoseEstimator`` made with ``refine="region"`` (its detections are
             refined too).
         detect_every: run the network on every N-th frame (1: on every frame).
-        min_quality: in [0, 1]; a tracked pose fitting worse (``RegionRefiner.refine_pose``)
-            makes the next frame a detection frame.
+        keep_ratio: in [0, 1]; a track whose fit quality (``RegionRefiner.refine_pose``)
+            falls below this share of its quality on its first followed frame makes the
+            next frame a detection frame (objects differ in how well they fit at best,
+            so the test is relative).
 
     Call it on the frames in order, like the estimator: ``tracker(image, camera=K)``
     returns the frame's detections, each with its ``track_id``; ``last_timings`` and
@@ -48,14 +51,15 @@ class Tracker:
     """
 
     def __init__(
-        self, estimator: PoseEstimator, detect_every: int = 10, min_quality: float = 0.3
+        self, estimator: PoseEstimator, detect_every: int = 10, keep_ratio: float = 0.5
     ) -> None:
         if estimator.region_refiner is None:
             raise OptionError('tracking needs an estimator made with refine="region"')
         self.estimator = estimator
         self.detect_every = checks.count("detect_every", detect_every)
-        self.min_quality = checks.probability("min_quality", min_quality)
+        self.keep_ratio = checks.probability("keep_ratio", keep_ratio)
         self.tracks: list[Detection] = []
+        self._first_quality: dict[int, float] = {}  # track id -> quality, first followed frame
         self.last_timings: Timings = {}
         self.last_detected = False
         self._since_detection = 0
@@ -70,6 +74,7 @@ class Tracker:
         self.last_detected = self._lost or self._since_detection % self.detect_every == 0
         if self.last_detected:
             self.tracks = self._matched(self.estimator(image, camera=K))
+            self._first_quality = {}
             self.last_timings = dict(self.estimator.last_timings)
             self._since_detection, self._lost = 1, False
         else:
@@ -85,7 +90,8 @@ class Tracker:
         for detection, fit in zip(refined, quality, strict=True):
             if fit is None:  # no pose or no contours: cannot be followed
                 continue
-            self._lost |= fit < self.min_quality
+            first = self._first_quality.setdefault(detection.track_id, fit)
+            self._lost |= fit < self.keep_ratio * first
             keypoints = project(self.estimator.spec.keypoints_3d[detection.class_id],
                                 detection.R, detection.t, K)  # fmt: skip
             box = keypoint_boxes(keypoints[None])[0]
