@@ -27,9 +27,15 @@ from .image import to_bgr8
 from .keypoints import project
 from .nms import keypoint_boxes
 from .postprocess import Timings
+from .region import RegionRefiner, RegionSettings
 
 #: Tracked frames report these estimator stages as 0 ms, so every frame has the same keys.
 SKIPPED_STAGES = ("preprocess", "inference", "postprocess", "pnp")
+#: Following a pose from the previous frame: two 1 px steps, no coarse step (objects move
+#: little between frames). Chosen on a rendered 30-frame sequence (synth seed 0) over
+#: the detection refinement's 5 steps, which drift further each frame (20.4 -> 25.0%
+#: ADD(-S), 7.4 -> 3.4 ms per object there).
+FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0))
 
 
 class Tracker:
@@ -39,6 +45,7 @@ class Tracker:
         estimator: a ``PoseEstimator`` made with ``refine="region"`` (its detections are
             refined too).
         detect_every: run the network on every N-th frame (1: on every frame).
+        follow: settings of the refinement on the frames in between.
         keep_ratio: in [0, 1]; a track whose fit quality (``RegionRefiner.refine_pose``)
             falls below this share of its quality on its first followed frame makes the
             next frame a detection frame (objects differ in how well they fit at best,
@@ -51,11 +58,16 @@ class Tracker:
     """
 
     def __init__(
-        self, estimator: PoseEstimator, detect_every: int = 10, keep_ratio: float = 0.5
+        self,
+        estimator: PoseEstimator,
+        detect_every: int = 10,
+        follow: RegionSettings = FOLLOW_SETTINGS,
+        keep_ratio: float = 0.5,
     ) -> None:
         if estimator.region_refiner is None:
             raise OptionError('tracking needs an estimator made with refine="region"')
         self.estimator = estimator
+        self.follower = RegionRefiner(estimator.region_refiner.models, follow)
         self.detect_every = checks.count("detect_every", detect_every)
         self.keep_ratio = checks.probability("keep_ratio", keep_ratio)
         self.tracks: list[Detection] = []
@@ -85,7 +97,7 @@ class Tracker:
     def _followed(self, bgr: np.ndarray, K: np.ndarray) -> list[Detection]:
         """The tracks refined on this frame from their last poses, keypoints re-projected."""
         start = time.perf_counter()
-        refined, quality = self.estimator.region_refiner.refine(bgr, K, self.tracks)
+        refined, quality = self.follower.refine(bgr, K, self.tracks)
         followed = []
         for detection, fit in zip(refined, quality, strict=True):
             if fit is None:  # no pose or no contours: cannot be followed

@@ -7,8 +7,9 @@
   localises objects but its keypoints are far off, so a pose-level criterion could not
   catch a regression; models/README.md says so.)
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
-  ADD(-S) (0.1 d), plain and with test-time augmentation, must not regress by more than
-  a small margin below the model card.
+  ADD(-S) (0.1 d), plain, with test-time augmentation and with region refinement (the
+  contour sidecar shipped beside each model), must not regress by more than a small
+  margin below the measured figures; region refinement must raise the 2D rate.
 """
 
 from __future__ import annotations
@@ -41,6 +42,10 @@ VAL_RATES = {  # (model, tta) -> measured rates
     ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.615, "add_s_01d": 0.389},
     ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.643, "add_s_01d": 0.296},
 }
+REFINED_RATES = {  # measured with refine="region" on the same frames
+    "bislim6d_lmo_n": {"proj_5px": 0.690, "add_s_01d": 0.404},
+    "bislim6d_lmo_n_int8": {"proj_5px": 0.691, "add_s_01d": 0.422},
+}
 MARGIN = 0.05
 
 
@@ -72,17 +77,30 @@ def test_objects_located_on_the_example_images(model: Path) -> None:
     assert rate >= EXAMPLE_RATE[model.stem] - EXAMPLE_MARGIN, rate
 
 
+def _val_rates(lmo_dir: Path, estimator: PoseEstimator) -> dict[str, float]:
+    """Mean rates over the first VAL_FIRST_FRAMES val.txt frames with BOP19 targets."""
+    dataset = BopDataset(lmo_dir, "test", lmo_dir / "splits" / "val.txt")
+    targets = read_targets(lmo_dir / "test_targets_bop19.json")
+    frames = [f for f in dataset.frames if (f.scene_id, f.im_id) in targets][:VAL_FIRST_FRAMES]
+    report = evaluate(
+        dataset, lambda f: estimator(read_image(f.rgb_path), camera=f.K), targets, frames
+    )
+    return report.mean
+
+
 @pytest.mark.parametrize("tta", [False, True], ids=["plain", "tta"])
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
 def test_accuracy_on_real_val_images_has_not_regressed(
     model: Path, tta: bool, lmo_dir: Path
 ) -> None:
-    dataset = BopDataset(lmo_dir, "test", lmo_dir / "splits" / "val.txt")
-    targets = read_targets(lmo_dir / "test_targets_bop19.json")
-    estimator = PoseEstimator(model, tta=tta)
-    frames = [f for f in dataset.frames if (f.scene_id, f.im_id) in targets][:VAL_FIRST_FRAMES]
-    report = evaluate(
-        dataset, lambda f: estimator(read_image(f.rgb_path), camera=f.K), targets, frames
-    )
+    rates = _val_rates(lmo_dir, PoseEstimator(model, tta=tta))
     for criterion, expected in VAL_RATES[model.stem, tta].items():
-        assert report.mean[criterion] >= expected - MARGIN, (criterion, report.mean)
+        assert rates[criterion] >= expected - MARGIN, (criterion, rates)
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
+def test_region_refinement_on_real_val_images(model: Path, lmo_dir: Path) -> None:
+    refined = _val_rates(lmo_dir, PoseEstimator(model, refine="region"))
+    for criterion, expected in REFINED_RATES[model.stem].items():
+        assert refined[criterion] >= expected - MARGIN, (criterion, refined)
+    assert refined["proj_5px"] > VAL_RATES[model.stem, False]["proj_5px"]

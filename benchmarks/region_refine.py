@@ -1,0 +1,163 @@
+"""Region refinement and tracking (issue 20): accuracy, cost per object, tracking speed.
+
+For each MODEL (its contour sidecar MODEL.contours.npz beside it, from ``bislim6d
+contours``):
+1. LM-O ``val_blocks`` scored as ``bislim6d eval ... --split-file splits/val_blocks.txt
+   --targets test_targets_bop19.json --max-per-class 1`` does, without and with
+   ``--refine region``;
+2. the refinement's cost: median ms per refined object and median end-to-end ms per frame
+   on four val_blocks frames (640 x 480), with and without refinement;
+3. with ``--sequence DIR`` (a BOP dataset rendered by ``bislim6d synth --sequence``, every
+   scene one sequence): ADD(-S) and the pipeline's frames per second (what ``eval``
+   reports: mean ms per frame of preprocess + inference + postprocess + pnp + refine)
+   detecting on every frame, detecting and refining every frame, and tracking with
+   ``--detect-every N``.
+Rates in percent, means over the objects. Writes benchmarks/results/region_refine.{md,json}.
+
+Usage: python benchmarks/region_refine.py MODEL [MODEL ...] [--sequence DIR]
+    [--detect-every 10] [--threads 2] [--runs 50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+from _common import LMO, REPO, score_val_blocks, write_results
+from pose_modes import TIMING_FRAMES
+
+from bislim6d.runtime.bop import BopDataset
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.evaluation import evaluate
+from bislim6d.runtime.image import read_image
+from bislim6d.runtime.tracking import Tracker
+
+
+def cost(model: Path, threads: int, runs: int) -> dict:
+    """Median refine ms per posed object, and median end-to-end ms per frame without and
+    with refinement, on the timing frames (10 warm-up passes)."""
+    images = []
+    for frame in TIMING_FRAMES:
+        scene, image = frame.split("/")
+        images.append(read_image(LMO / "test" / scene / "rgb" / f"{image}.png"))
+    result = {}
+    for refine in (None, "region"):
+        estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
+        totals, per_object = [], []
+        for i in range(10 + runs):
+            detections = estimator(images[i % len(images)])
+            if i < 10:
+                continue
+            timings = estimator.last_timings
+            totals.append(sum(timings.values()))
+            if refine:
+                per_object.append(timings["refine"] / max(sum(d.pose_ok for d in detections), 1))
+        result["ms_refined" if refine else "ms_plain"] = float(np.median(totals))
+        if refine:
+            result["refine_ms_per_object"] = float(np.median(per_object))
+    return result
+
+
+def sequence_scores(model: Path, root: Path, threads: int, detect_every: int) -> list[dict]:
+    """ADD(-S), 2D and FPS on every sequence of ``root``: detect, detect + refine, track."""
+    dataset = BopDataset(root)
+    rows = []
+    for mode in ("detect", "detect + refine", f"track, detect every {detect_every}"):
+        estimator = PoseEstimator(
+            model, threads=threads, max_per_class=1, refine=None if mode == "detect" else "region"
+        )
+        trackers: dict[int, Tracker] = {}
+        timings = []
+
+        def poses(frame, estimator=estimator, trackers=trackers, timings=timings, mode=mode):
+            if mode.startswith("track") and frame.scene_id not in trackers:
+                trackers[frame.scene_id] = Tracker(estimator, detect_every)
+            runner = trackers[frame.scene_id] if mode.startswith("track") else estimator
+            detections = runner(read_image(frame.rgb_path), camera=frame.K)
+            timings.append(sum(runner.last_timings.values()))
+            return detections
+
+        report = evaluate(dataset, poses)
+        rows.append(
+            {"mode": mode, **{k: 100 * v for k, v in report.mean.items()},
+             "fps": 1e3 / float(np.mean(timings)), "frames": len(timings)}
+        )  # fmt: skip
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("models", nargs="+", type=Path)
+    parser.add_argument("--sequence", type=Path, help="a BOP dataset of rendered sequences")
+    parser.add_argument("--detect-every", type=int, default=10)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--runs", type=int, default=50)
+    args = parser.parse_args()
+    rows, sequence_rows = [], []
+    for model in args.models:
+        name = os.path.relpath(model.resolve(), REPO)
+        for refine in (None, "region"):
+            row = {"model": name, "refine": refine or "none"}
+            rows.append(row | score_val_blocks(model, args.threads, refine=refine))
+            print(rows[-1], flush=True)
+        rows[-1] |= cost(model, args.threads, args.runs)
+        if args.sequence:
+            for row in sequence_scores(model, args.sequence, args.threads, args.detect_every):
+                sequence_rows.append({"model": name, **row})
+                print(sequence_rows[-1], flush=True)
+    lines = report_lines(rows, sequence_rows, args)
+    data = {"val_blocks": rows, "sequence": sequence_rows, "threads": args.threads}
+    write_results("region_refine", data, lines)
+
+
+def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]:
+    """The markdown tables of region_refine.md."""
+    models = " ".join(dict.fromkeys(r["model"] for r in rows))
+    sequence = f" --sequence {args.sequence} --detect-every {args.detect_every}"
+    lines = [
+        "# Region refinement and tracking",
+        "",
+        "LM-O val_blocks: 50 real frames, 371 instances, BOP19 targets, `--max-per-class 1`, "
+        "each model's default pose mode. Rates in percent, mean over the 8 objects.",
+        f"ms: medians over {args.runs} runs on 4 val_blocks frames (640x480), "
+        f"{args.threads} threads; refine ms per object: the refine stage over the posed "
+        "objects of the frame.",
+        f"Reproduce: `python benchmarks/region_refine.py {models}"
+        f"{sequence if args.sequence else ''} --threads {args.threads}`.",
+        "",
+        "| model | refine | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg "
+        "| median depth err % | median rot err deg | ms per frame | refine ms per object |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        ms = f"{r['ms_refined']:.1f} (plain {r['ms_plain']:.1f})" if "ms_refined" in r else ""
+        per_object = f"{r['refine_ms_per_object']:.1f}" if "refine_ms_per_object" in r else ""
+        lines.append(
+            f"| `{r['model']}` | {r['refine']} | {r['recall']:.1f} | {r['proj_5px']:.1f} | "
+            f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | {r['median_depth_pct']:.1f} | "
+            f"{r['median_rot_deg']:.1f} | {ms} | {per_object} |"
+        )
+    if sequence_rows:
+        lines += [
+            "",
+            f"## Tracking a rendered sequence (`{args.sequence}`)",
+            "",
+            "FPS: the pipeline's (mean ms per frame of preprocess, inference, postprocess, "
+            "pnp and refine), image reading and scoring not included.",
+            "",
+            "| model | mode | frames | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg | FPS |",
+            "|---|---|---:|---:|---:|---:|---:|---:|",
+        ]
+        for r in sequence_rows:
+            lines.append(
+                f"| `{r['model']}` | {r['mode']} | {r['frames']} | {r['recall']:.1f} | "
+                f"{r['proj_5px']:.1f} | {r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | "
+                f"{r['fps']:.1f} |"
+            )
+    return lines
+
+
+if __name__ == "__main__":
+    main()
