@@ -59,12 +59,17 @@ def alternating_medians(sessions: dict, feed: dict, rounds: int, runs: int = 10)
 
 
 def score_val_blocks(model: Path, threads: int, **options) -> dict:
-    """Mean rates (%) and pooled median depth / rotation errors of a model on LM-O
+    """``val_blocks_scores`` of a model; ``options`` go to the PoseEstimator (pose,
+    backend, precision, refine)."""
+    return val_blocks_scores(PoseEstimator(model, threads=threads, max_per_class=1, **options))
+
+
+def val_blocks_scores(estimator: PoseEstimator) -> dict:
+    """Mean rates (%) and pooled median depth / rotation errors of an estimator on LM-O
     val_blocks, as ``bislim6d eval ... --split-file splits/val_blocks.txt --targets
-    test_targets_bop19.json --max-per-class 1`` scores it; ``options`` go to the
-    PoseEstimator (pose, backend, precision)."""
+    test_targets_bop19.json --max-per-class 1`` scores it (the estimator should keep at
+    most 1 detection per class)."""
     dataset = BopDataset(LMO, "test", LMO / "splits" / "val_blocks.txt")
-    estimator = PoseEstimator(model, threads=threads, max_per_class=1, **options)
     report = evaluate(
         dataset,
         lambda frame: estimator(read_image(frame.rgb_path), camera=frame.K),

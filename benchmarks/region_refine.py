@@ -12,30 +12,43 @@ contours``):
    reports: mean ms per frame of preprocess + inference + postprocess + pnp + refine)
    detecting on every frame, detecting and refining every frame, and tracking with
    ``--detect-every N``.
-Rates in percent, means over the objects. Writes benchmarks/results/region_refine.{md,json}.
+Rates in percent, means over the objects. ``--scales`` sets the refinement's steps (px
+per segment, one Gauss-Newton step each; default: RegionSettings'); ``--append`` keeps the
+rows of other models or scales. Writes benchmarks/results/region_refine.{md,json}.
 
 Usage: python benchmarks/region_refine.py MODEL [MODEL ...] [--sequence DIR]
-    [--detect-every 10] [--threads 2] [--runs 50]
+    [--detect-every 10] [--threads 2] [--runs 50] [--scales 2,1,1,1,1] [--append]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from _common import LMO, REPO, score_val_blocks, write_results
+from _common import LMO, REPO, RESULTS, val_blocks_scores, write_results
 from pose_modes import TIMING_FRAMES
 
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.evaluation import evaluate
 from bislim6d.runtime.image import read_image
-from bislim6d.runtime.tracking import Tracker
+from bislim6d.runtime.region import RegionSettings
+from bislim6d.runtime.tracking import FOLLOW_SETTINGS, Tracker
 
 
-def cost(model: Path, threads: int, runs: int) -> dict:
+def with_scales(estimator: PoseEstimator, scales: tuple[float, ...]) -> PoseEstimator:
+    """The estimator, its region refiner (if any) set to ``scales``."""
+    if estimator.region_refiner is not None:
+        refiner = estimator.region_refiner
+        refiner.settings = replace(refiner.settings, scales=scales)
+    return estimator
+
+
+def cost(model: Path, threads: int, runs: int, scales: tuple[float, ...]) -> dict:
     """Median refine ms per posed object, and median end-to-end ms per frame without and
     with refinement, on the timing frames (10 warm-up passes)."""
     images = []
@@ -45,6 +58,7 @@ def cost(model: Path, threads: int, runs: int) -> dict:
     result = {}
     for refine in (None, "region"):
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
+        with_scales(estimator, scales)
         totals, per_object = [], []
         for i in range(10 + runs):
             detections = estimator(images[i % len(images)])
@@ -60,14 +74,16 @@ def cost(model: Path, threads: int, runs: int) -> dict:
     return result
 
 
-def sequence_scores(model: Path, root: Path, threads: int, detect_every: int) -> list[dict]:
+def sequence_scores(
+    model: Path, root: Path, threads: int, detect_every: int, scales: tuple[float, ...]
+) -> list[dict]:
     """ADD(-S), 2D and FPS on every sequence of ``root``: detect, detect + refine, track."""
     dataset = BopDataset(root)
     rows = []
     for mode in ("detect", "detect + refine", f"track, detect every {detect_every}"):
-        estimator = PoseEstimator(
-            model, threads=threads, max_per_class=1, refine=None if mode == "detect" else "region"
-        )
+        refine = None if mode == "detect" else "region"
+        estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
+        with_scales(estimator, scales)
         trackers: dict[int, Tracker] = {}
         timings = []
 
@@ -94,28 +110,60 @@ def main() -> None:
     parser.add_argument("--detect-every", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--runs", type=int, default=50)
+    parser.add_argument("--scales", type=lambda v: tuple(map(float, v.split(","))),
+                        default=RegionSettings().scales)  # fmt: skip
+    parser.add_argument("--append", action="store_true", help="keep other rows")
     args = parser.parse_args()
-    rows, sequence_rows = [], []
-    for model in args.models:
-        name = os.path.relpath(model.resolve(), REPO)
+    names = [os.path.relpath(model.resolve(), REPO) for model in args.models]
+    rows, sequence_rows = earlier_rows(names, list(args.scales)) if args.append else ([], [])
+    for model, name in zip(args.models, names, strict=True):
+        key = {"model": name, "scales": list(args.scales)}
         for refine in (None, "region"):
-            row = {"model": name, "refine": refine or "none"}
-            rows.append(row | score_val_blocks(model, args.threads, refine=refine))
+            estimator = PoseEstimator(model, threads=args.threads, max_per_class=1, refine=refine)
+            scores = val_blocks_scores(with_scales(estimator, args.scales))
+            rows.append(key | {"refine": refine or "none"} | scores)
             print(rows[-1], flush=True)
-        rows[-1] |= cost(model, args.threads, args.runs)
+        rows[-1] |= cost(model, args.threads, args.runs, args.scales)
         if args.sequence:
-            for row in sequence_scores(model, args.sequence, args.threads, args.detect_every):
-                sequence_rows.append({"model": name, **row})
+            for row in sequence_scores(
+                model, args.sequence, args.threads, args.detect_every, args.scales
+            ):
+                sequence_rows.append(key | row)
                 print(sequence_rows[-1], flush=True)
     lines = report_lines(rows, sequence_rows, args)
     data = {"val_blocks": rows, "sequence": sequence_rows, "threads": args.threads}
     write_results("region_refine", data, lines)
 
 
+def earlier_rows(names: list[str], scales: list[float]) -> tuple[list[dict], list[dict]]:
+    """The rows of region_refine.json that are not of these models at these scales."""
+    path = RESULTS / "region_refine.json"
+    if not path.is_file():
+        return [], []
+    data = json.loads(path.read_text())
+    again = [(name, scales) for name in names]
+    rows, sequence_rows = (
+        [r for r in data[part] if (r["model"], r["scales"]) not in again]
+        for part in ("val_blocks", "sequence")
+    )
+    return rows, sequence_rows
+
+
+def steps(scales: list[float]) -> str:
+    """``2, 1, 1`` for scales [2.0, 1.0, 1.0]."""
+    return ", ".join(f"{v:g}" for v in scales)
+
+
+def refine_label(row: dict) -> str:
+    """``none`` or ``region (1, 1, 1, 1, 1)``."""
+    return "none" if row["refine"] == "none" else f"region ({steps(row['scales'])})"
+
+
 def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]:
     """The markdown tables of region_refine.md."""
     models = " ".join(dict.fromkeys(r["model"] for r in rows))
     sequence = f" --sequence {args.sequence} --detect-every {args.detect_every}"
+    runs = sorted({steps(r["scales"]) for r in rows})
     lines = [
         "# Region refinement and tracking",
         "",
@@ -125,9 +173,11 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         f"{args.threads} threads; refine ms per object: the refine stage over the posed "
         "objects of the frame.",
         f"Reproduce: `python benchmarks/region_refine.py {models}"
-        f"{sequence if args.sequence else ''} --threads {args.threads}`.",
+        f"{sequence if args.sequence else ''} --threads {args.threads} --scales S [--append]`"
+        f" for each S of: {'; '.join(runs)}. Tracked frames follow with steps "
+        f"{steps(list(FOLLOW_SETTINGS.scales))} whatever --scales is.",
         "",
-        "| model | refine | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg "
+        "| model | refine (steps, px) | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg "
         "| median depth err % | median rot err deg | ms per frame | refine ms per object |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
@@ -135,7 +185,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         ms = f"{r['ms_refined']:.1f} (plain {r['ms_plain']:.1f})" if "ms_refined" in r else ""
         per_object = f"{r['refine_ms_per_object']:.1f}" if "refine_ms_per_object" in r else ""
         lines.append(
-            f"| `{r['model']}` | {r['refine']} | {r['recall']:.1f} | {r['proj_5px']:.1f} | "
+            f"| `{r['model']}` | {refine_label(r)} | {r['recall']:.1f} | {r['proj_5px']:.1f} | "
             f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | {r['median_depth_pct']:.1f} | "
             f"{r['median_rot_deg']:.1f} | {ms} | {per_object} |"
         )
@@ -147,12 +197,14 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
             "FPS: the pipeline's (mean ms per frame of preprocess, inference, postprocess, "
             "pnp and refine), image reading and scoring not included.",
             "",
-            "| model | mode | frames | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg | FPS |",
-            "|---|---|---:|---:|---:|---:|---:|---:|",
+            "| model | mode | refine steps (px) | frames | recall | 2D proj 5 px | ADD(-S) 0.1 d "
+            "| 5cm5deg | FPS |",
+            "|---|---|---|---:|---:|---:|---:|---:|---:|",
         ]
         for r in sequence_rows:
             lines.append(
-                f"| `{r['model']}` | {r['mode']} | {r['frames']} | {r['recall']:.1f} | "
+                f"| `{r['model']}` | {r['mode']} | {steps(r['scales'])} | {r['frames']} | "
+                f"{r['recall']:.1f} | "
                 f"{r['proj_5px']:.1f} | {r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | "
                 f"{r['fps']:.1f} |"
             )

@@ -8,8 +8,9 @@ and just outside the projected outline. Each line gives a distribution over wher
 real contour crosses it (the product of smoothed step functions), and one Gauss-Newton
 step moves the pose so that the projected contour goes to the lines' mean crossings,
 each weighted by the inverse variance of its crossing and a Cauchy weight of its
-distance. Steps run coarse to fine (line segments of 2 px, then 1 px), with a Tikhonov
-prior that keeps each step small. Pixels covered by nearer detected objects (their
+distance. Steps run at a given segment length each (5 steps of 1 px by default; longer
+segments reach further but were worse here), with a Tikhonov prior that keeps each step
+small. Pixels covered by nearer detected objects (their
 projected outlines) count for neither side.
 """
 
@@ -34,9 +35,11 @@ FIT_PX = 1.5
 
 @dataclass(frozen=True)
 class RegionSettings:
-    """Knobs of the refinement. The defaults were chosen on rendered frames and on the
-    real ``train_blocks`` frames (from ground-truth poses perturbed by 8 degrees and 4% of
-    depth), never on ``val_blocks``.
+    """Knobs of the refinement. The defaults were chosen on the real ``train_blocks``
+    frames (from ground-truth poses perturbed by 8 degrees and 4% of depth, then from a
+    Lite0 model's poses) and on a rendered sequence, never on ``val_blocks``: five 1 px
+    steps gave more ADD(-S) than a 2 px step and four 1 px steps (train_blocks 57.8 ->
+    61.2%, rendered 30.8 -> 32.1%) and one histogram per object instead of two.
 
     Attributes:
         scales: px per line segment, one Gauss-Newton step each, coarse to fine; the
@@ -51,7 +54,7 @@ class RegionSettings:
             length in px (0: plain least squares).
     """
 
-    scales: tuple[float, ...] = (2.0, 1.0, 1.0, 1.0, 1.0)
+    scales: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
     segments: int = 16
     slope: float = 0.5
     step_contrast: float = 0.45
@@ -192,9 +195,9 @@ class _Region:
 
         def along(offsets: np.ndarray, within: bool) -> np.ndarray:
             xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
-            xy = xy.astype(int).reshape(-1, 2)
-            ok = np.all((xy >= 0) & (xy < [crop.shape[1], crop.shape[0]]), axis=1)
-            x, y = xy[ok].T
+            x, y = xy.reshape(-1, 2).astype(np.int32).T
+            ok = (x >= 0) & (y >= 0) & (x < crop.shape[1]) & (y < crop.shape[0])
+            x, y = x[ok], y[ok]
             keep = (inside[y, x] == within) & ~ignored[y, x]
             return np.bincount(bins[y[keep], x[keep]], minlength=size).astype(np.float64)
 
@@ -279,12 +282,13 @@ def _jacobian(
     """(P, 6) d(normal . projection) / d(rotation (3,) rad about the object's origin,
     translation (3,) mm), all in the camera frame."""
     x, y, z = camera_points.T
-    fx, fy = K[0, 0], K[1, 1]
-    zero = np.zeros_like(z)
-    d_project = np.stack(
-        [np.stack([fx / z, zero, -fx * x / z**2], 1), np.stack([zero, fy / z, -fy * y / z**2], 1)],
-        axis=1,
-    )  # (P, 2, 3)
-    along = np.einsum("pi,pij->pj", normals, d_project)  # (P, 3): d(n . u) / dX
-    arm = camera_points - t
-    return np.concatenate([np.cross(arm, along), along], axis=1)
+    nx, ny = normals[:, 0] * K[0, 0] / z, normals[:, 1] * K[1, 1] / z
+    # d(n . u) / dX for u = (fx x / z + cx, fy y / z + cy): (nx', ny', -(nx' x + ny' y) / z)
+    along = np.column_stack([nx, ny, -(nx * x + ny * y) / z])  # (P, 3)
+    ax, ay, az = (camera_points - t).T  # the lever arm from the rotation centre
+    rotation = np.column_stack([
+        ay * along[:, 2] - az * along[:, 1],
+        az * along[:, 0] - ax * along[:, 2],
+        ax * along[:, 1] - ay * along[:, 0],
+    ])  # arm x along  # fmt: skip
+    return np.hstack([rotation, along])

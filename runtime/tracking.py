@@ -31,10 +31,13 @@ from .region import RegionRefiner, RegionSettings
 
 #: Tracked frames report these estimator stages as 0 ms, so every frame has the same keys.
 SKIPPED_STAGES = ("preprocess", "inference", "postprocess", "pnp")
-#: Following a pose from the previous frame: two 1 px steps, no coarse step (objects move
-#: little between frames). Chosen on a rendered 30-frame sequence (synth seed 0) over
-#: the detection refinement's 5 steps, which drift further each frame (20.4 -> 25.0%
-#: ADD(-S), 7.4 -> 3.4 ms per object there).
+#: Following a pose from the previous frame: two 1 px steps (objects move little between
+#: frames). Chosen on a rendered 30-frame sequence (synth seed 0), never on the sequence
+#: the results are reported on: the 5 steps of 2, 1, 1, 1, 1 px that detections were
+#: first refined with drift further each frame (20.4% ADD(-S), 7.4 ms per object); 1, 2,
+#: 3 and 5 steps of 1 px gave 25.8, 25.4, 25.8 and 22.9% at 1.7-4.0 ms, and 2, 1 px 22.5%.
+#: One step was as good there but cannot follow a box moving 6.5 px per frame
+#: (tests/runtime/test_tracking.py); two can.
 FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0))
 
 

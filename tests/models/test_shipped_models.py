@@ -43,8 +43,8 @@ VAL_RATES = {  # (model, tta) -> measured rates
     ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.643, "add_s_01d": 0.296},
 }
 REFINED_RATES = {  # measured with refine="region" on the same frames
-    "bislim6d_lmo_n": {"proj_5px": 0.690, "add_s_01d": 0.404},
-    "bislim6d_lmo_n_int8": {"proj_5px": 0.691, "add_s_01d": 0.422},
+    "bislim6d_lmo_n": {"proj_5px": 0.677, "add_s_01d": 0.382},
+    "bislim6d_lmo_n_int8": {"proj_5px": 0.652, "add_s_01d": 0.413},
 }
 MARGIN = 0.05
 
