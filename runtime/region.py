@@ -86,7 +86,10 @@ class RegionRefiner:
         self, image: np.ndarray, K: np.ndarray, detections: list[Detection]
     ) -> tuple[list[Detection], list[float | None]]:
         """Detections (same order) with refined R, t where they have a pose and a model,
-        and each one's fit quality (``refine_pose``; None where not refined).
+        and each one's fit quality in [0, 1] (None where not refined): the share of its
+        contour points whose line, at the last step, puts the image's contour within
+        ``FIT_PX`` of them (0 when the object is off the image). All objects step
+        together (one array operation per step for all of them).
 
         Args:
             image: (H, W, 3) BGR uint8.
@@ -94,14 +97,21 @@ class RegionRefiner:
             detections: as the estimator returns them; ``obj_id`` picks the model.
         """
         posed = [i for i, d in enumerate(detections) if d.pose_ok and d.obj_id in self.models]
-        outlines = {i: self._outline(detections[i], K) for i in posed}
         refined, quality = list(detections), [None] * len(detections)
-        for i in posed:
-            nearer = [
-                outlines[j] for j in posed if j != i and detections[j].t[2] < detections[i].t[2]
-            ]
-            R, t, quality[i] = self.refine_pose(image, K, detections[i], nearer)
-            refined[i] = replace(detections[i], R=R, t=t)
+        if not posed:
+            return refined, quality
+        chosen = [detections[i] for i in posed]
+        outlines = [self._outline(d, K) for d in chosen]
+        occluders = [
+            [o for o, other in zip(outlines, chosen, strict=True) if other.t[2] < d.t[2]]
+            for d in chosen
+        ]  # the outlines of nearer objects, whose pixels are ignored
+        R = np.stack([d.R for d in chosen]).astype(np.float64)
+        t = np.stack([d.t for d in chosen]).astype(np.float64)
+        fits = self._steps(image, K, [d.obj_id for d in chosen], R, t, occluders)
+        for j, i in enumerate(posed):
+            refined[i] = replace(detections[i], R=R[j], t=t[j])
+            quality[i] = float(fits[j])
         return refined, quality
 
     def _outline(self, detection: Detection, K: np.ndarray) -> np.ndarray:
@@ -110,48 +120,86 @@ class RegionRefiner:
         points = model.points[model.nearest_view(detection.R, detection.t)]
         return _project(points @ detection.R.T + detection.t, K)
 
-    def refine_pose(
+    def _steps(
         self,
         image: np.ndarray,
         K: np.ndarray,
-        detection: Detection,
-        occluders: list[np.ndarray],
-    ) -> tuple[np.ndarray, np.ndarray, float]:
-        """Refined R (3, 3), t (3,) mm of one detection, and the fit's quality in [0, 1]:
-        the share of its contour points whose line, at the last step, puts the image's
-        contour within ``FIT_PX`` of them (0 when the object left the image).
-
-        ``occluders``: outlines (P, 2) px of nearer objects, whose pixels are ignored.
-        """
-        s, model = self.settings, self.models[detection.obj_id]
-        R, t = detection.R.astype(np.float64), detection.t.astype(np.float64)
-        region, quality = None, 0.0
+        obj_ids: list[int],
+        R: np.ndarray,
+        t: np.ndarray,
+        occluders: list[list[np.ndarray]],
+    ) -> np.ndarray:
+        """Run the Gauss-Newton steps on N objects, updating R (N, 3, 3) and t (N, 3) mm in
+        place; returns each one's fit quality (N,). An object stops stepping when it is
+        off the image or fewer than 6 of its lines tell anything."""
+        s = self.settings
+        models = [self.models[o] for o in obj_ids]
+        regions: list[_Region | None] = [None] * len(models)
+        quality = np.zeros(len(models))
+        active = np.ones(len(models), bool)
+        prior = np.diag([s.rotation_prior] * 3 + [s.translation_prior] * 3)
         for k, scale in enumerate(s.scales):
-            view = model.nearest_view(R, t)
-            camera_points = model.points[view] @ R.T + t
-            normals = _image_normals(model.normals[view] @ R.T, camera_points, K)
-            if region is None or scale != s.scales[k - 1]:
-                outline = _project(camera_points, K)
-                region = _Region.around(image, outline, normals, occluders, s)
-                if region is None:
-                    break
-            offsets = (np.arange(s.segments) - (s.segments - 1) / 2) * scale
-            foreground = region.foreground_probability(_project(camera_points, K), normals, offsets)
-            mean, variance = _crossings(foreground, offsets, scale, s)
-            keep = np.isfinite(mean)
-            quality = float(np.sum(np.abs(mean[keep]) <= FIT_PX)) / len(mean)
-            if keep.sum() < 6:
+            idx = np.flatnonzero(active)
+            if not len(idx):
                 break
-            J = _jacobian(camera_points[keep], t, normals[keep], K)
-            weight = 1.0 / (variance[keep] + scale**2)
+            camera_points, normals = self._contours(models, idx, R, t, K)  # (n, P, 3), (n, P, 2)
+            image_points = _project(camera_points.reshape(-1, 3), K).reshape(*normals.shape)
+            if k == 0 or scale != s.scales[k - 1]:
+                for j, i in enumerate(idx):
+                    regions[i] = _Region.around(image, image_points[j], normals[j], occluders[i], s)
+            on_image = np.array([regions[i] is not None for i in idx], bool)
+            active[idx[~on_image]] = False
+            idx, camera_points = idx[on_image], camera_points[on_image]
+            image_points, normals = image_points[on_image], normals[on_image]
+            if not len(idx):
+                break
+            offsets = (np.arange(s.segments) - (s.segments - 1) / 2) * scale
+            foreground = np.stack([
+                regions[i].foreground_probability(image_points[j], normals[j], offsets)
+                for j, i in enumerate(idx)
+            ])  # (n, P, M)  # fmt: skip
+            mean, variance = _crossings(foreground.reshape(-1, len(offsets)), offsets, scale, s)
+            mean, variance = mean.reshape(len(idx), -1), variance.reshape(len(idx), -1)
+            keep = np.isfinite(mean)
+            quality[idx] = np.sum(keep & (np.abs(np.where(keep, mean, 0.0)) <= FIT_PX), 1)
+            quality[idx] /= mean.shape[1]
+            enough = keep.sum(axis=1) >= 6
+            active[idx[~enough]] = False
+            idx, keep = idx[enough], keep[enough]
+            if not len(idx):
+                break
+            mean, variance = np.where(keep, mean[enough], 0.0), variance[enough]
+            J = _jacobian(
+                camera_points[enough].reshape(-1, 3),
+                np.repeat(t[idx], mean.shape[1], axis=0),
+                normals[enough].reshape(-1, 2),
+                K,
+            ).reshape(*mean.shape, 6)
+            weight = np.where(keep, 1.0 / (variance + scale**2), 0.0)
             if s.robust > 0:
-                weight = weight / (1.0 + (mean[keep] / (s.robust * scale)) ** 2)
-            prior = np.diag([s.rotation_prior] * 3 + [s.translation_prior] * 3)
-            hessian = (J.T * weight) @ J + prior
-            step = np.linalg.solve(hessian, (J.T * weight) @ mean[keep])
-            R = cv2.Rodrigues(step[:3])[0] @ R
-            t = t + step[3:]
-        return R, t, quality
+                weight = weight / (1.0 + (mean / (s.robust * scale)) ** 2)
+            hessian = np.einsum("npi,np,npj->nij", J, weight, J) + prior
+            gradient = np.einsum("npi,np->ni", J, weight * mean)
+            step = np.linalg.solve(hessian, gradient[..., None])[..., 0]  # (n, 6)
+            for j, i in enumerate(idx):
+                R[i] = cv2.Rodrigues(step[j, :3])[0] @ R[i]
+            t[idx] += step[:, 3:]
+        return quality
+
+    def _contours(
+        self, models: list[ContourModel], idx: np.ndarray, R: np.ndarray, t: np.ndarray, K
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Camera-frame contour points (n, P, 3) mm of objects ``idx`` at their poses, from
+        each one's nearest view, and their image normals (n, P, 2)."""
+        points, normals = [], []
+        for i in idx:
+            model = models[i]
+            view = model.nearest_view(R[i], t[i])
+            points.append(model.points[view] @ R[i].T + t[i])
+            normals.append(model.normals[view] @ R[i].T)
+        points, normals = np.stack(points), np.stack(normals)
+        image_normals = _image_normals(normals.reshape(-1, 3), points.reshape(-1, 3), K)
+        return points, image_normals.reshape(len(idx), -1, 2)
 
 
 @dataclass

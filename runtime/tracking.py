@@ -49,7 +49,7 @@ class Tracker:
             refined too).
         detect_every: run the network on every N-th frame (1: on every frame).
         follow: settings of the refinement on the frames in between.
-        keep_ratio: in [0, 1]; a track whose fit quality (``RegionRefiner.refine_pose``)
+        keep_ratio: in [0, 1]; a track whose fit quality (``RegionRefiner.refine``)
             falls below this share of its quality on its first followed frame makes the
             next frame a detection frame (objects differ in how well they fit at best,
             so the test is relative).
