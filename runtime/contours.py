@@ -6,10 +6,10 @@ object and the 3D direction of the contour's outward normal in that view (both i
 object's frame, mm). At run time the view nearest to the current pose gives contour
 points to project, without rendering anything.
 
-The silhouettes are rasterised with OpenCV from the mesh (orthographic, the view's
-direction), so building needs only numpy and OpenCV. A set of models (one per class of a
-pose model) is stored as ``MODEL.contours.npz`` next to the ONNX model (format: see
-``docs/model_format.md``, "Contour sidecar").
+The silhouettes are rasterised with OpenCV from the mesh, seen by a perspective camera
+from the view's direction (``_view_contour``), so building needs only numpy and OpenCV.
+A set of models (one per class of a pose model) is stored as ``MODEL.contours.npz`` next
+to the ONNX model (format: see ``docs/model_format.md``, "Contour sidecar").
 """
 
 from __future__ import annotations
@@ -116,13 +116,12 @@ def _edge_samples(mesh: Mesh, spacing: float) -> np.ndarray:
     edges = np.unique(np.sort(mesh.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
     start, end = mesh.vertices[edges[:, 0]], mesh.vertices[edges[:, 1]]
     pieces = np.ceil(np.linalg.norm(end - start, axis=1) / spacing).astype(int)
-    long = pieces > 1
-    repeats = pieces[long] - 1
-    fractions = np.concatenate([np.arange(1, k + 1) / (k + 1) for k in repeats] or [[]])
-    inner = np.repeat(start[long], repeats, axis=0) + fractions[:, None] * np.repeat(
-        (end - start)[long], repeats, axis=0
-    )
-    return np.vstack([mesh.vertices, inner])
+    inner = np.maximum(pieces - 1, 0)  # points strictly inside each edge
+    edge = np.repeat(np.arange(len(edges)), inner)
+    first = np.repeat(np.cumsum(inner) - inner, inner)  # index of each edge's first point
+    fraction = (np.arange(len(edge)) - first + 1) / pieces[edge]  # j / pieces, j = 1..
+    along = start[edge] + fraction[:, None] * (end - start)[edge]
+    return np.vstack([mesh.vertices, along])
 
 
 def _view_contour(
