@@ -6,6 +6,8 @@ import json
 
 import click
 
+from ..contours import contour_sidecar_path, load_contour_models
+from ..errors import ModelFormatError
 from ..model import load_model, onnx_versions
 from .options import MODEL_ARGUMENT
 
@@ -15,7 +17,7 @@ from .options import MODEL_ARGUMENT
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
 def info(model, as_json) -> None:
     """Describe MODEL: classes, input, strides, format and direct pose channels, camera,
-    training, size, opset."""
+    training, size, opset, and its contour file for --refine region (checked)."""
     session, spec = load_model(model, threads=1)
     description = {
         "file": str(model),
@@ -37,6 +39,7 @@ def info(model, as_json) -> None:
         ],
         "camera_matrix": None if spec.camera_matrix is None else spec.camera_matrix.tolist(),
         "training": spec.training,
+        "contours": _contours(model, spec),
     }
     if as_json:
         click.echo(json.dumps(description, indent=1))
@@ -49,3 +52,18 @@ def info(model, as_json) -> None:
                 click.echo(f"  {c['name']} (obj {c['obj_id']}, {c['diameter_mm']} mm{sym})")
         else:
             click.echo(f"{key}: {json.dumps(value) if isinstance(value, (dict, list)) else value}")
+
+
+def _contours(model, spec) -> str:
+    """What ``--refine region`` would find beside the model: the file and its size, none,
+    or why it would be refused."""
+    path = contour_sidecar_path(model)
+    if not path.is_file():
+        return f"none (--refine region needs {path.name}: bislim6d contours)"
+    try:
+        models = load_contour_models(path, spec.obj_ids, spec.diameters)
+    except ModelFormatError as exc:
+        return f"unusable: {exc}"
+    views, points = next(iter(models.values())).points.shape[:2]
+    objects = f"{len(models)} object" + ("" if len(models) == 1 else "s")
+    return f"{path.name} ({objects}, {views} views x {points} points)"

@@ -114,6 +114,16 @@ def test_without_tracking_detections_have_no_track_id(sequence, tmp_path):
     assert "track_id" not in detection
 
 
+def test_info_describes_the_sidecar(sequence, tmp_path):
+    _, model, _ = sequence
+    described = json.loads(CliRunner().invoke(cli, ["info", str(model), "--json"]).output)
+    assert described["contours"] == "model.contours.npz (1 object, 300 views x 100 points)"
+    alone = tmp_path / "alone.onnx"
+    alone.write_bytes(model.read_bytes())
+    described = json.loads(CliRunner().invoke(cli, ["info", str(alone), "--json"]).output)
+    assert described["contours"].startswith("none (--refine region needs alone.contours.npz")
+
+
 def test_region_refinement_needs_the_sidecar(sequence, tmp_path):
     _, model, _ = sequence
     alone = tmp_path / "alone.onnx"
