@@ -37,7 +37,9 @@ SKIPPED_STAGES = ("preprocess", "inference", "postprocess", "pnp")
 #: first refined with drift further each frame (20.4% ADD(-S), 7.4 ms per object); 1, 2,
 #: 3 and 5 steps of 1 px gave 25.8, 25.4, 25.8 and 22.9% at 1.7-4.0 ms, and 2, 1 px 22.5%.
 #: One step was as good there but cannot follow a box moving 6.5 px per frame
-#: (tests/runtime/test_tracking.py); two can.
+#: (tests/runtime/test_tracking.py); two can. Histograms from a narrower ring (6, 10 or
+#: 14 px instead of 20) scored 28.3-28.7% there, but with 10 px the test's fast box is
+#: lost (its stale outline's ring takes in the other side), so the ring stays 20 px.
 FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0))
 
 
