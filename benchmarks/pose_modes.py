@@ -29,14 +29,19 @@ from bislim6d.runtime.postprocess import POSE_MODES
 TIMING_FRAMES = ("000002/000102", "000002/000107", "000002/000110", "000002/000115")
 
 
-def timing(model: Path, pose: str, threads: int, runs: int) -> float:
-    """Median end-to-end ms per 640 x 480 frame."""
+def timing_images() -> list:
+    """The TIMING_FRAMES, BGR uint8 (640 x 480)."""
     images = []
     for frame in TIMING_FRAMES:
         scene, image = frame.split("/")
         images.append(read_image(LMO / "test" / scene / "rgb" / f"{image}.png"))
+    return images
+
+
+def timing(model: Path, pose: str, threads: int, runs: int) -> float:
+    """Median end-to-end ms per 640 x 480 frame."""
     estimator = PoseEstimator(model, threads=threads, max_per_class=1, pose=pose)
-    result = benchmark_estimator(estimator, images, warmup=10, runs=runs)
+    result = benchmark_estimator(estimator, timing_images(), warmup=10, runs=runs)
     return result.stages["total"]["median"]
 
 

@@ -29,8 +29,8 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from _common import LMO, REPO, RESULTS, val_blocks_scores, write_results
-from pose_modes import TIMING_FRAMES
+from _common import REPO, RESULTS, val_blocks_scores, write_results
+from pose_modes import timing_images
 
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
@@ -51,10 +51,7 @@ def with_scales(estimator: PoseEstimator, scales: tuple[float, ...]) -> PoseEsti
 def cost(model: Path, threads: int, runs: int, scales: tuple[float, ...]) -> dict:
     """Median refine ms per posed object, and median end-to-end ms per frame without and
     with refinement, on the timing frames (10 warm-up passes)."""
-    images = []
-    for frame in TIMING_FRAMES:
-        scene, image = frame.split("/")
-        images.append(read_image(LMO / "test" / scene / "rgb" / f"{image}.png"))
+    images = timing_images()
     result = {}
     for refine in (None, "region"):
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)

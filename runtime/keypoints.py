@@ -58,6 +58,10 @@ def project(points: np.ndarray, R: np.ndarray, t: np.ndarray, K: np.ndarray) -> 
         (N, 2) float64 pixel coordinates (x right, y down).
     """
     cam = np.asarray(points, dtype=np.float64) @ np.asarray(R, dtype=np.float64).T
-    cam = cam + np.asarray(t, dtype=np.float64).reshape(1, 3)
-    uvw = cam @ np.asarray(K, dtype=np.float64).T
+    return to_pixels(cam + np.asarray(t, dtype=np.float64).reshape(1, 3), K)
+
+
+def to_pixels(camera_points: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Pinhole projection of points already in the camera frame: (N, 3) mm -> (N, 2) px."""
+    uvw = camera_points @ np.asarray(K, dtype=np.float64).T
     return uvw[:, :2] / uvw[:, 2:3]

@@ -23,6 +23,7 @@ import numpy as np
 
 from .contours import ContourModel
 from .detection import Detection
+from .keypoints import to_pixels
 
 #: Colour quantisation of the histograms: 2**BITS levels per channel.
 HISTOGRAM_BITS = 5
@@ -101,24 +102,13 @@ class RegionRefiner:
         if not posed:
             return refined, quality
         chosen = [detections[i] for i in posed]
-        outlines = [self._outline(d, K) for d in chosen]
-        occluders = [
-            [o for o, other in zip(outlines, chosen, strict=True) if other.t[2] < d.t[2]]
-            for d in chosen
-        ]  # the outlines of nearer objects, whose pixels are ignored
         R = np.stack([d.R for d in chosen]).astype(np.float64)
         t = np.stack([d.t for d in chosen]).astype(np.float64)
-        fits = self._steps(image, K, [d.obj_id for d in chosen], R, t, occluders)
+        fits = self._steps(image, K, [d.obj_id for d in chosen], R, t)
         for j, i in enumerate(posed):
             refined[i] = replace(detections[i], R=R[j], t=t[j])
             quality[i] = float(fits[j])
         return refined, quality
-
-    def _outline(self, detection: Detection, K: np.ndarray) -> np.ndarray:
-        """(P, 2) px projected contour of a detection at its pose (its silhouette's outline)."""
-        model = self.models[detection.obj_id]
-        points = model.points[model.nearest_view(detection.R, detection.t)]
-        return _project(points @ detection.R.T + detection.t, K)
 
     def _steps(
         self,
@@ -127,11 +117,11 @@ class RegionRefiner:
         obj_ids: list[int],
         R: np.ndarray,
         t: np.ndarray,
-        occluders: list[list[np.ndarray]],
     ) -> np.ndarray:
         """Run the Gauss-Newton steps on N objects, updating R (N, 3, 3) and t (N, 3) mm in
         place; returns each one's fit quality (N,). An object stops stepping when it is
-        off the image or fewer than 6 of its lines tell anything."""
+        off the image or fewer than 6 of its lines tell anything. Each object ignores the
+        pixels inside the outlines of the objects nearer than it, at their starting poses."""
         s = self.settings
         models = [self.models[o] for o in obj_ids]
         regions: list[_Region | None] = [None] * len(models)
@@ -143,7 +133,10 @@ class RegionRefiner:
             if not len(idx):
                 break
             camera_points, normals = self._contours(models, idx, R, t, K)  # (n, P, 3), (n, P, 2)
-            image_points = _project(camera_points.reshape(-1, 3), K).reshape(*normals.shape)
+            image_points = to_pixels(camera_points.reshape(-1, 3), K).reshape(*normals.shape)
+            if k == 0:
+                nearer = t[:, 2][None, :] < t[:, 2][:, None]  # (N, N): [i, j] j before i
+                occluders = [list(image_points[row]) for row in nearer]
             if k == 0 or scale != s.scales[k - 1]:
                 for j, i in enumerate(idx):
                     regions[i] = _Region.around(image, image_points[j], normals[j], occluders[i], s)
@@ -287,15 +280,9 @@ def _colour_bins(bgr: np.ndarray) -> np.ndarray:
     return (q[..., 0] << (2 * HISTOGRAM_BITS)) | (q[..., 1] << HISTOGRAM_BITS) | q[..., 2]
 
 
-def _project(camera_points: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """(P, 3) mm camera frame -> (P, 2) px."""
-    uvw = camera_points @ K.T
-    return uvw[:, :2] / uvw[:, 2:3]
-
-
 def _image_normals(normals: np.ndarray, camera_points: np.ndarray, K: np.ndarray) -> np.ndarray:
     """(P, 2) unit image directions of 3D normals (P, 3) at ``camera_points`` (P, 3) mm."""
-    tip = _project(camera_points + normals, K) - _project(camera_points, K)
+    tip = to_pixels(camera_points + normals, K) - to_pixels(camera_points, K)
     return tip / np.maximum(np.linalg.norm(tip, axis=1, keepdims=True), 1e-9)
 
 

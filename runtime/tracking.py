@@ -29,8 +29,6 @@ from .nms import keypoint_boxes
 from .postprocess import Timings
 from .region import RegionRefiner, RegionSettings
 
-#: Tracked frames report these estimator stages as 0 ms, so every frame has the same keys.
-SKIPPED_STAGES = ("preprocess", "inference", "postprocess", "pnp")
 #: Following a pose from the previous frame: two 1 px steps (objects move little between
 #: frames). Chosen on a rendered 30-frame sequence (synth seed 0), never on the sequence
 #: the results are reported on: the 5 steps of 2, 1, 1, 1, 1 px that detections were
@@ -114,7 +112,8 @@ class Tracker:
             box = keypoint_boxes(keypoints[None])[0]
             followed.append(replace(detection, keypoints=keypoints, box=box))
         self._lost |= not followed  # nothing left to follow: look again
-        self.last_timings = dict.fromkeys(SKIPPED_STAGES, 0.0)
+        # the estimator's stages did not run: 0 ms, so that every frame has the same keys
+        self.last_timings = dict.fromkeys(self.last_timings, 0.0)
         self.last_timings["refine"] = 1e3 * (time.perf_counter() - start)
         return followed
 

@@ -20,11 +20,11 @@ from ..tracking import Tracker
 from .console import IMAGE_ERRORS, MAX_PIXELS_OPTION, count, list_problems, progress
 from .options import (
     MODEL_ARGUMENT,
-    check_track_refine,
     model_options,
     split_options,
     timing_summary,
     track_options,
+    track_refinement,
 )
 
 
@@ -57,15 +57,15 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detec
     be read are listed and scored as missed (exit code 1). With --track each scene is one
     sequence, its frames in image id order.
     """
-    check_track_refine(track, refine)
+    refine = track_refinement(track, refine)
     to_stdout = json_path is not None and str(json_path) == "-"
     if json_path is not None and not to_stdout:
         check_writable_file(json_path)  # fail now, not after the evaluation
     dataset = BopDataset(bop_dir, split, split_file)
     target_list = evaluation.read_targets(targets) if targets else None
     estimator = PoseEstimator(
-        model, None, conf, iou, threads, pnp_method, "region" if track else refine, max_det,
-        tta, max_per_class, backend, precision, pose,
+        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
+        backend, precision, pose,
     )  # fmt: skip
     trackers: dict[int, Tracker] = {}  # one per scene
     timings, failures = [], []

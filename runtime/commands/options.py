@@ -105,10 +105,14 @@ def track_options(command: Callable) -> Callable:
     )(command)  # fmt: skip
 
 
-def check_track_refine(track: bool, refine: str | None) -> None:
-    """--track refines by region: refuse --refine lm with it."""
-    if track and refine == "lm":
+def track_refinement(track: bool, refine: str | None) -> str | None:
+    """The estimator's refinement: --refine's, or "region" with --track (which refuses
+    --refine lm)."""
+    if not track:
+        return refine
+    if refine == "lm":
         raise click.UsageError("--track follows objects by --refine region, not lm")
+    return "region"
 
 
 def timing_summary(timings: list[dict[str, float]]) -> str:

@@ -34,10 +34,10 @@ from .console import (
 )  # fmt: skip
 from .options import (
     MODEL_ARGUMENT,
-    check_track_refine,
     model_options,
     timing_summary,
     track_options,
+    track_refinement,
 )
 from .predict_outputs import PredictOutputs
 
@@ -83,11 +83,11 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
     skipped; unreadable images are listed and the rest processed (exit code 1). Ctrl-C
     or SIGTERM stops after the current image, keeping everything finished.
     """
-    check_track_refine(track, refine)
+    refine = track_refinement(track, refine)
     inputs = Source(source, recursive, max_pixels)
     estimator = PoseEstimator(
-        model, None, conf, iou, threads, pnp_method, "region" if track else refine, max_det,
-        tta, max_per_class, backend, precision, pose,
+        model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
+        backend, precision, pose,
     )  # fmt: skip
     cameras = ImageCameras(estimator.camera, load_camera(camera) if camera else None)
     if not cameras.available_for(inputs.files):
