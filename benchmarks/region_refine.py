@@ -13,11 +13,13 @@ contours``):
    detecting on every frame, detecting and refining every frame, and tracking with
    ``--detect-every N``.
 Rates in percent, means over the objects. ``--scales`` sets the refinement's steps (px
-per segment, one Gauss-Newton step each; default: RegionSettings'); ``--append`` keeps the
-rows of other models or scales. Writes benchmarks/results/region_refine.{md,json}.
+per segment, one Gauss-Newton step each) and ``--keypoint-weight`` the weight of the
+detections' keypoints (defaults: RegionSettings'); ``--append`` keeps the rows of other
+models or settings. Writes benchmarks/results/region_refine.{md,json}.
 
 Usage: python benchmarks/region_refine.py MODEL [MODEL ...] [--sequence DIR]
-    [--detect-every 10] [--threads 2] [--runs 50] [--scales 2,1,1,1,1] [--append]
+    [--detect-every 10] [--threads 2] [--runs 50] [--scales 2,1,1,1,1]
+    [--keypoint-weight 0] [--append]
 """
 
 from __future__ import annotations
@@ -40,22 +42,21 @@ from bislim6d.runtime.region import RegionSettings
 from bislim6d.runtime.tracking import FOLLOW_SETTINGS, Tracker
 
 
-def with_scales(estimator: PoseEstimator, scales: tuple[float, ...]) -> PoseEstimator:
-    """The estimator, its region refiner (if any) set to ``scales``."""
+def with_settings(estimator: PoseEstimator, settings: RegionSettings) -> PoseEstimator:
+    """The estimator, its region refiner (if any) set to ``settings``."""
     if estimator.region_refiner is not None:
-        refiner = estimator.region_refiner
-        refiner.settings = replace(refiner.settings, scales=scales)
+        estimator.region_refiner.settings = settings
     return estimator
 
 
-def cost(model: Path, threads: int, runs: int, scales: tuple[float, ...]) -> dict:
+def cost(model: Path, threads: int, runs: int, settings: RegionSettings) -> dict:
     """Median refine ms per posed object, and median end-to-end ms per frame without and
     with refinement, on the timing frames (10 warm-up passes)."""
     images = timing_images()
     result = {}
     for refine in (None, "region"):
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
-        with_scales(estimator, scales)
+        with_settings(estimator, settings)
         totals, per_object = [], []
         for i in range(10 + runs):
             detections = estimator(images[i % len(images)])
@@ -72,7 +73,7 @@ def cost(model: Path, threads: int, runs: int, scales: tuple[float, ...]) -> dic
 
 
 def sequence_scores(
-    model: Path, root: Path, threads: int, detect_every: int, scales: tuple[float, ...]
+    model: Path, root: Path, threads: int, detect_every: int, settings: RegionSettings
 ) -> list[dict]:
     """ADD(-S), 2D and FPS on every sequence of ``root``: detect, detect + refine, track."""
     dataset = BopDataset(root)
@@ -80,7 +81,7 @@ def sequence_scores(
     for mode in ("detect", "detect + refine", f"track, detect every {detect_every}"):
         refine = None if mode == "detect" else "region"
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
-        with_scales(estimator, scales)
+        with_settings(estimator, settings)
         trackers: dict[int, Tracker] = {}
         timings = []
 
@@ -109,21 +110,25 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--scales", type=lambda v: tuple(map(float, v.split(","))),
                         default=RegionSettings().scales)  # fmt: skip
+    parser.add_argument("--keypoint-weight", type=float,
+                        default=RegionSettings().keypoint_weight)  # fmt: skip
     parser.add_argument("--append", action="store_true", help="keep other rows")
     args = parser.parse_args()
     names = [os.path.relpath(model.resolve(), REPO) for model in args.models]
-    rows, sequence_rows = earlier_rows(names, list(args.scales)) if args.append else ([], [])
-    for model, name in zip(args.models, names, strict=True):
-        key = {"model": name, "scales": list(args.scales)}
+    settings = replace(RegionSettings(), scales=args.scales, keypoint_weight=args.keypoint_weight)
+    keys = [{"model": name, "scales": list(args.scales), "keypoint_weight": args.keypoint_weight}
+            for name in names]  # fmt: skip
+    rows, sequence_rows = earlier_rows(keys) if args.append else ([], [])
+    for model, key in zip(args.models, keys, strict=True):
         for refine in (None, "region"):
             estimator = PoseEstimator(model, threads=args.threads, max_per_class=1, refine=refine)
-            scores = val_blocks_scores(with_scales(estimator, args.scales))
+            scores = val_blocks_scores(with_settings(estimator, settings))
             rows.append(key | {"refine": refine or "none"} | scores)
             print(rows[-1], flush=True)
-        rows[-1] |= cost(model, args.threads, args.runs, args.scales)
+        rows[-1] |= cost(model, args.threads, args.runs, settings)
         if args.sequence:
             for row in sequence_scores(
-                model, args.sequence, args.threads, args.detect_every, args.scales
+                model, args.sequence, args.threads, args.detect_every, settings
             ):
                 sequence_rows.append(key | row)
                 print(sequence_rows[-1], flush=True)
@@ -132,16 +137,21 @@ def main() -> None:
     write_results("region_refine", data, lines)
 
 
-def earlier_rows(names: list[str], scales: list[float]) -> tuple[list[dict], list[dict]]:
-    """The rows of region_refine.json that are not of these models at these scales."""
+def row_key(row: dict) -> tuple:
+    """(model, scales, keypoint weight) of a row; rows from before the keypoint weight
+    existed ran without keypoints."""
+    return row["model"], row["scales"], row.get("keypoint_weight", 0.0)
+
+
+def earlier_rows(keys: list[dict]) -> tuple[list[dict], list[dict]]:
+    """The rows of region_refine.json that are not of these models and settings."""
     path = RESULTS / "region_refine.json"
     if not path.is_file():
         return [], []
     data = json.loads(path.read_text())
-    again = [(name, scales) for name in names]
+    again = [row_key(key) for key in keys]
     rows, sequence_rows = (
-        [r for r in data[part] if (r["model"], r["scales"]) not in again]
-        for part in ("val_blocks", "sequence")
+        [r for r in data[part] if row_key(r) not in again] for part in ("val_blocks", "sequence")
     )
     return rows, sequence_rows
 
@@ -151,16 +161,22 @@ def steps(scales: list[float]) -> str:
     return ", ".join(f"{v:g}" for v in scales)
 
 
+def settings_label(row: dict) -> str:
+    """``1, 1, 1; keypoints 0.1`` (steps, and the keypoints' weight)."""
+    return f"{steps(row['scales'])}; keypoints {row.get('keypoint_weight', 0.0):g}"
+
+
 def refine_label(row: dict) -> str:
-    """``none`` or ``region (1, 1, 1, 1, 1)``."""
-    return "none" if row["refine"] == "none" else f"region ({steps(row['scales'])})"
+    """``none`` or ``region (1, 1, 1, 1, 1; keypoints 0.1)``."""
+    return "none" if row["refine"] == "none" else f"region ({settings_label(row)})"
 
 
 def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]:
     """The markdown tables of region_refine.md."""
     models = " ".join(dict.fromkeys(r["model"] for r in rows))
     sequence = f" --sequence {args.sequence} --detect-every {args.detect_every}"
-    runs = sorted({steps(r["scales"]) for r in rows})
+    runs = sorted({f"--scales {','.join(f'{v:g}' for v in r['scales'])} --keypoint-weight "
+                   f"{r.get('keypoint_weight', 0.0):g}" for r in rows})  # fmt: skip
     lines = [
         "# Region refinement and tracking",
         "",
@@ -170,12 +186,14 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         f"{args.threads} threads; refine ms per object: the refine stage over the posed "
         "objects of the frame.",
         f"Reproduce: `python benchmarks/region_refine.py {models}"
-        f"{sequence if args.sequence else ''} --threads {args.threads} --scales S [--append]`"
-        f" for each S of: {'; '.join(runs)}. Tracked frames follow with steps "
-        f"{steps(list(FOLLOW_SETTINGS.scales))} whatever --scales is.",
+        f"{sequence if args.sequence else ''} --threads {args.threads} SETTINGS [--append]`"
+        f" for each SETTINGS of: `{'`; `'.join(runs)}`. Tracked frames follow with steps "
+        f"{steps(list(FOLLOW_SETTINGS.scales))} and no keypoints (the network did not run) "
+        "whatever the settings are.",
         "",
-        "| model | refine (steps, px) | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg "
-        "| median depth err % | median rot err deg | ms per frame | refine ms per object |",
+        "| model | refine (steps px; keypoint weight) | recall | 2D proj 5 px | ADD(-S) 0.1 d "
+        "| 5cm5deg | median depth err % | median rot err deg | ms per frame "
+        "| refine ms per object |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
@@ -194,13 +212,13 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
             "FPS: the pipeline's (mean ms per frame of preprocess, inference, postprocess, "
             "pnp and refine), image reading and scoring not included.",
             "",
-            "| model | mode | refine steps (px) | frames | recall | 2D proj 5 px | ADD(-S) 0.1 d "
-            "| 5cm5deg | FPS |",
+            "| model | mode | refine (steps px; keypoint weight) | frames | recall | 2D proj 5 px "
+            "| ADD(-S) 0.1 d | 5cm5deg | FPS |",
             "|---|---|---|---:|---:|---:|---:|---:|---:|",
         ]
         for r in sequence_rows:
             lines.append(
-                f"| `{r['model']}` | {r['mode']} | {steps(r['scales'])} | {r['frames']} | "
+                f"| `{r['model']}` | {r['mode']} | {settings_label(r)} | {r['frames']} | "
                 f"{r['recall']:.1f} | "
                 f"{r['proj_5px']:.1f} | {r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | "
                 f"{r['fps']:.1f} |"

@@ -115,7 +115,9 @@ class PoseEstimator:
     def _region_refiner(self) -> RegionRefiner:
         """The refiner over the model's contour sidecar (ModelFormatError without one)."""
         sidecar = contour_sidecar_path(self.model_path)
-        return RegionRefiner(load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters))
+        models = load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters)
+        control_points = dict(zip(self.spec.obj_ids, self.spec.keypoints_3d, strict=True))
+        return RegionRefiner(models, control_points=control_points)
 
     @property
     def threads(self) -> int:

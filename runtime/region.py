@@ -3,15 +3,16 @@
 From a pose, the contour points of the nearest view of the object's sparse viewpoint
 model (``contours.py``) are projected into the image. Along each point's projected
 outward normal a correspondence line is sampled; per-pixel foreground probabilities come
-from colour histograms (5 bits per channel) of the pixels along the lines just inside
-and just outside the projected outline. Each line gives a distribution over where the
-real contour crosses it (the product of smoothed step functions), and one Gauss-Newton
-step moves the pose so that the projected contour goes to the lines' mean crossings,
-each weighted by the inverse variance of its crossing and a Cauchy weight of its
-distance. Steps run at a given segment length each (5 steps of 1 px by default; longer
-segments reach further but were worse here), with a Tikhonov prior that keeps each step
-small. Pixels covered by nearer detected objects (their
-projected outlines) count for neither side.
+from colour histograms (``histogram_bits`` per channel) of the pixels along the lines
+just inside and just outside the projected outline. Each line gives a distribution over
+where the real contour crosses it (the product of smoothed step functions), and one
+Gauss-Newton step moves the pose so that the projected contour goes to the lines' mean
+crossings, each weighted by the inverse variance of its crossing and a Cauchy weight of
+its distance. Steps run at a given segment length each (5 steps of 1 px by default;
+longer segments reach further but were worse here), with a Tikhonov prior that keeps
+each step small. Pixels covered by nearer detected objects (their projected outlines)
+count for neither side. Optionally the detection's 2D keypoints join the steps as a
+term on the rotation (``keypoint_weight``).
 """
 
 from __future__ import annotations
@@ -25,8 +26,6 @@ from .contours import ContourModel
 from .detection import Detection
 from .keypoints import to_pixels
 
-#: Colour quantisation of the histograms: 2**BITS levels per channel.
-HISTOGRAM_BITS = 5
 #: px the crop around an object reaches beyond its lines and ring (room for the pose to move
 #: before the histograms are taken afresh).
 CROP_SLACK_PX = 8
@@ -40,7 +39,11 @@ class RegionSettings:
     frames (from ground-truth poses perturbed by 8 degrees and 4% of depth, then from a
     Lite0 model's poses) and on a rendered sequence, never on ``val_blocks``: five 1 px
     steps gave more ADD(-S) than a 2 px step and four 1 px steps (train_blocks 57.8 ->
-    61.2%, rendered 30.8 -> 32.1%) and one histogram per object instead of two.
+    61.2%, rendered 30.8 -> 32.1%) and one histogram per object instead of two. The
+    keypoints' weight 0.1 (against 0.02, 0.05 and 0.2) gave the most 5cm5deg (47.0 ->
+    57.3%, 13.3 -> 15.0%, and 44.1 -> 54.1% on train_blocks with the shipped network)
+    for a mean ADD(-S) change within a point (-0.4, -1.3, +0.1). Histograms of 4 bits
+    per channel, or taken afresh before every step, lost ADD(-S) on train_blocks.
 
     Attributes:
         scales: px per line segment, one Gauss-Newton step each, coarse to fine; the
@@ -53,6 +56,15 @@ class RegionSettings:
         ring: px, how far inside and outside the contour the histograms look.
         robust: Cauchy weights on the lines' crossings, scale ``robust`` x the segment
             length in px (0: plain least squares).
+        histogram_bits: colour quantisation of the histograms, 2**bits levels per channel.
+        fresh_histograms: take the histograms afresh before every step (else only when
+            the scale changes).
+        keypoint_weight: 1/px^2 weight of each detection's 2D keypoints (the network's
+            projections of the control points) in every step's rotation, next to the
+            contour's lines (0: contour alone). The lines fix depth and the outline; the
+            keypoints hold the rotation the network saw (their reprojection error enters
+            as a function of the rotation alone).
+        keypoint_robust: px, Cauchy scale of the keypoints' residuals.
     """
 
     scales: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
@@ -63,6 +75,10 @@ class RegionSettings:
     translation_prior: float = 0.01
     ring: int = 20
     robust: float = 2.0
+    histogram_bits: int = 5
+    fresh_histograms: bool = False
+    keypoint_weight: float = 0.1
+    keypoint_robust: float = 4.0
 
 
 class RegionRefiner:
@@ -71,11 +87,20 @@ class RegionRefiner:
     Args:
         models: {obj_id: ContourModel} (from a contour sidecar).
         settings: RegionSettings.
+        control_points: {obj_id: (9, 3) mm} the objects' control points (the model's
+            ``keypoints_3d``), for ``settings.keypoint_weight``; without them the
+            keypoints are not used.
     """
 
-    def __init__(self, models: dict[int, ContourModel], settings: RegionSettings | None = None):
+    def __init__(
+        self,
+        models: dict[int, ContourModel],
+        settings: RegionSettings | None = None,
+        control_points: dict[int, np.ndarray] | None = None,
+    ):
         self.models = models
         self.settings = settings or RegionSettings()
+        self.control_points = control_points or {}
 
     def __call__(
         self, image: np.ndarray, K: np.ndarray, detections: list[Detection]
@@ -104,11 +129,23 @@ class RegionRefiner:
         chosen = [detections[i] for i in posed]
         R = np.stack([d.R for d in chosen]).astype(np.float64)
         t = np.stack([d.t for d in chosen]).astype(np.float64)
-        fits = self._steps(image, K, [d.obj_id for d in chosen], R, t)
+        anchors = self._anchors(chosen)
+        fits = self._steps(image, K, [d.obj_id for d in chosen], R, t, anchors)
         for j, i in enumerate(posed):
             refined[i] = replace(detections[i], R=R[j], t=t[j])
             quality[i] = float(fits[j])
         return refined, quality
+
+    def _anchors(self, detections: list[Detection]) -> _Keypoints | None:
+        """The detections' keypoints and control points, when the settings weigh them."""
+        if self.settings.keypoint_weight <= 0 or not self.control_points:
+            return None
+        known = [d.obj_id in self.control_points for d in detections]
+        return _Keypoints(
+            np.stack([self.control_points.get(d.obj_id, np.zeros((9, 3))) for d in detections]),
+            np.stack([d.keypoints for d in detections]).astype(np.float64),
+            self.settings.keypoint_weight * np.array(known, np.float64),
+        )
 
     def _steps(
         self,
@@ -117,11 +154,13 @@ class RegionRefiner:
         obj_ids: list[int],
         R: np.ndarray,
         t: np.ndarray,
+        anchors: _Keypoints | None,
     ) -> np.ndarray:
         """Run the Gauss-Newton steps on N objects, updating R (N, 3, 3) and t (N, 3) mm in
         place; returns each one's fit quality (N,). An object stops stepping when it is
         off the image or fewer than 6 of its lines tell anything. Each object ignores the
-        pixels inside the outlines of the objects nearer than it, at their starting poses."""
+        pixels inside the outlines of the objects nearer than it, at their starting poses.
+        ``anchors`` (the N detections' keypoints) add their terms to every step."""
         s = self.settings
         models = [self.models[o] for o in obj_ids]
         regions: list[_Region | None] = [None] * len(models)
@@ -137,7 +176,7 @@ class RegionRefiner:
             if k == 0:
                 nearer = t[:, 2][None, :] < t[:, 2][:, None]  # (N, N): [i, j] j before i
                 occluders = [list(image_points[row]) for row in nearer]
-            if k == 0 or scale != s.scales[k - 1]:
+            if k == 0 or s.fresh_histograms or scale != s.scales[k - 1]:
                 for j, i in enumerate(idx):
                     regions[i] = _Region.around(image, image_points[j], normals[j], occluders[i], s)
             on_image = np.array([regions[i] is not None for i in idx], bool)
@@ -173,6 +212,12 @@ class RegionRefiner:
                 weight = weight / (1.0 + (mean / (s.robust * scale)) ** 2)
             hessian = np.einsum("npi,np,npj->nij", J, weight, J) + prior
             gradient = np.einsum("npi,np->ni", J, weight * mean)
+            if anchors is not None:
+                keypoint_hessian, keypoint_gradient = anchors.rotation_terms(
+                    idx, R, t, K, s.keypoint_robust
+                )
+                hessian[:, :3, :3] += keypoint_hessian
+                gradient[:, :3] += keypoint_gradient
             step = np.linalg.solve(hessian, gradient[..., None])[..., 0]  # (n, 6)
             for j, i in enumerate(idx):
                 R[i] = cv2.Rodrigues(step[j, :3])[0] @ R[i]
@@ -193,6 +238,44 @@ class RegionRefiner:
         points, normals = np.stack(points), np.stack(normals)
         image_normals = _image_normals(normals.reshape(-1, 3), points.reshape(-1, 3), K)
         return points, image_normals.reshape(len(idx), -1, 2)
+
+
+@dataclass(frozen=True)
+class _Keypoints:
+    """Detections' 2D keypoints as a term of the steps.
+
+    Attributes:
+        control_points: (N, 9, 3) mm, model frame.
+        pixels: (N, 9, 2) px, the network's projections of them.
+        weight: (N,) 1/px^2 (0 for an object without control points).
+    """
+
+    control_points: np.ndarray
+    pixels: np.ndarray
+    weight: np.ndarray
+
+    def rotation_terms(
+        self, idx: np.ndarray, R: np.ndarray, t: np.ndarray, K: np.ndarray, robust: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Newton Hessian (n, 3, 3) and gradient (n, 3) over the rotation alone of
+        the keypoints' reprojection error, Cauchy-weighted at scale ``robust`` px, for
+        objects ``idx`` at poses R (N, 3, 3), t (N, 3) mm."""
+        camera = np.einsum("nij,nkj->nki", R[idx], self.control_points[idx]) + t[idx, None]
+        points = camera.reshape(-1, 3)
+        residual = self.pixels[idx].reshape(-1, 2) - to_pixels(points, K)  # (n*9, 2)
+        levers = np.repeat(t[idx], 9, axis=0)
+        J = np.stack(
+            [
+                _jacobian(points, levers, np.tile(axis, (len(points), 1)), K)[:, :3]
+                for axis in np.eye(2)
+            ],
+            axis=1,
+        )  # (n*9, 2, 3)
+        distance = np.linalg.norm(residual, axis=1)
+        weight = np.repeat(self.weight[idx], 9) / (1 + (distance / robust) ** 2)
+        hessian = np.einsum("kai,k,kaj->kij", J, weight, J).reshape(len(idx), 9, 3, 3)
+        gradient = np.einsum("kai,k,ka->ki", J, weight, residual).reshape(len(idx), 9, 3)
+        return hessian.sum(axis=1), gradient.sum(axis=1)
 
 
 @dataclass
@@ -230,23 +313,22 @@ class _Region:
         crop = image[low[1] : high[1], low[0] : high[0]]
         ignored = _fill(crop.shape[:2], [o - low for o in occluders]).astype(bool)
         inside = _fill(crop.shape[:2], [outline - low]).astype(bool)
-        bins = _colour_bins(crop)
-        size = 1 << (3 * HISTOGRAM_BITS)
+        bins = _colour_bins(crop, settings.histogram_bits)
+        size = 1 << (3 * settings.histogram_bits)
         steps = np.arange(1, settings.ring + 1, dtype=np.float64)
-
-        def along(offsets: np.ndarray, within: bool) -> np.ndarray:
-            xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
-            x, y = xy.reshape(-1, 2).astype(np.int32).T
-            ok = (x >= 0) & (y >= 0) & (x < crop.shape[1]) & (y < crop.shape[0])
-            x, y = x[ok], y[ok]
-            keep = (inside[y, x] == within) & ~ignored[y, x]
-            return np.bincount(bins[y[keep], x[keep]], minlength=size).astype(np.float64)
-
-        fg, bg = along(-steps, True), along(steps, False)
+        offsets = np.concatenate([-steps, steps])  # inside first, then outside
+        xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
+        x, y = xy.reshape(-1, 2).astype(np.int32).T
+        outside = np.tile(offsets > 0, len(outline))
+        ok = (x >= 0) & (y >= 0) & (x < crop.shape[1]) & (y < crop.shape[0])
+        x, y, outside = x[ok], y[ok], outside[ok]
+        keep = (inside[y, x] != outside) & ~ignored[y, x]
+        side_bins = bins[y[keep], x[keep]] + size * outside[keep]
+        fg, bg = np.bincount(side_bins, minlength=2 * size).reshape(2, size)
         if fg.sum() < 20 or bg.sum() < 20:
             return None
-        fg, bg = fg / fg.sum(), bg / bg.sum()
-        posterior = ((fg + 1e-6) / (fg + bg + 2e-6)).astype(np.float32)
+        fg, bg = (fg / fg.sum()).astype(np.float32), (bg / bg.sum()).astype(np.float32)
+        posterior = (fg + 1e-6) / (fg + bg + 2e-6)
         probability_map = posterior[bins]
         probability_map[ignored] = 0.5
         return cls(low.astype(np.float64), probability_map)
@@ -274,10 +356,10 @@ def _fill(shape: tuple[int, int], polygons: list[np.ndarray]) -> np.ndarray:
     return mask
 
 
-def _colour_bins(bgr: np.ndarray) -> np.ndarray:
-    """Histogram bin of each pixel (..., 3) uint8 -> (...) int32."""
-    q = (bgr >> (8 - HISTOGRAM_BITS)).astype(np.int32)
-    return (q[..., 0] << (2 * HISTOGRAM_BITS)) | (q[..., 1] << HISTOGRAM_BITS) | q[..., 2]
+def _colour_bins(bgr: np.ndarray, bits: int) -> np.ndarray:
+    """Histogram bin of each pixel (..., 3) uint8 -> (...) int32, ``bits`` per channel."""
+    q = (bgr >> (8 - bits)).astype(np.int32)
+    return (q[..., 0] << (2 * bits)) | (q[..., 1] << bits) | q[..., 2]
 
 
 def _image_normals(normals: np.ndarray, camera_points: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -296,15 +378,15 @@ def _crossings(
     NaN where a line tells nothing (every sample uninformative).
     """
     candidates = (offsets[:-1] + offsets[1:]) / 2
-    x = (offsets[None, :] - candidates[:, None]) / scale  # (D, M) segments from the step
+    x = (offsets[:, None] - candidates[None, :]) / scale  # (M, D) segments from the step
     inside = 0.5 - settings.step_contrast * np.tanh(x / (2 * settings.slope))
-    # P(colour | side) = inside p + (1 - inside)(1 - p) = (1 - inside) + (2 inside - 1) p
-    p = foreground.astype(np.float32)[:, None, :]  # (P, 1, M)
-    factors = (1 - inside).astype(np.float32) + (2 * inside - 1).astype(np.float32) * p
-    log_likelihood = np.log(factors).sum(axis=2, dtype=np.float64)  # (P, D)
-    log_likelihood -= log_likelihood.max(axis=1, keepdims=True)
-    posterior = np.exp(log_likelihood)
-    posterior /= posterior.sum(axis=1, keepdims=True)
+    # P(colour | side) = inside p + (1 - inside)(1 - p) = rest + rise p; each factor is at
+    # least 0.5 - step_contrast, so the float64 product over the samples cannot underflow
+    rest, rise = 1 - inside, 2 * inside - 1
+    likelihood = np.ones((len(foreground), len(candidates)))  # (P, D)
+    for m in range(len(offsets)):  # over the M samples, each pass (P, D) wide
+        likelihood *= rest[m] + rise[m] * foreground[:, m, None]
+    posterior = likelihood / likelihood.sum(axis=1, keepdims=True)
     mean = posterior @ candidates
     variance = posterior @ candidates**2 - mean**2
     informative = np.any(np.abs(foreground - 0.5) > 1e-6, axis=1)

@@ -38,7 +38,9 @@ from .region import RegionRefiner, RegionSettings
 #: (tests/runtime/test_tracking.py); two can. Histograms from a narrower ring (6, 10 or
 #: 14 px instead of 20) scored 28.3-28.7% there, but with 10 px the test's fast box is
 #: lost (its stale outline's ring takes in the other side), so the ring stays 20 px.
-FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0))
+#: No keypoint term: a followed track's keypoints are its last pose's projections, not
+#: the network's.
+FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0), keypoint_weight=0.0)
 
 
 class Tracker:

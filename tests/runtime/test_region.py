@@ -3,13 +3,16 @@ leaves alone what it cannot refine."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import cv2
 import numpy as np
 import pytest
 
 from bislim6d.runtime.contours import build_contour_model
 from bislim6d.runtime.detection import Detection
-from bislim6d.runtime.region import RegionRefiner
+from bislim6d.runtime.keypoints import project
+from bislim6d.runtime.region import RegionRefiner, RegionSettings
 
 from .helpers import box_mesh, box_scene, rotation, rotation_error_deg
 
@@ -65,3 +68,33 @@ def test_detections_without_pose_or_contours_are_returned_as_they_are(refiner):
     image = _scene(rng, R, t)
     detections = [_detection(R, t * 1.1, pose_ok=False), _detection(R, t * 1.1, obj_id=99)]
     assert refiner(image, K, detections) == detections
+
+
+def test_keypoints_hold_the_rotation():
+    """Started 8 degrees and 4% of depth off, with the network's keypoints where the true
+    pose projects the box's control points, weighing them (the default) brings the
+    rotation closer than the outline alone, over 6 poses (median), and the depth is still
+    fixed by the lines."""
+    model = build_contour_model(box_mesh(SIZE), float(np.linalg.norm(SIZE)), 300, 100)
+    half = np.array(SIZE) / 2
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    control_points = np.vstack([np.zeros(3), corners])
+    contour_alone = RegionSettings(keypoint_weight=0.0)
+    plain = RegionRefiner({OBJ_ID: model}, contour_alone, {OBJ_ID: control_points})
+    anchored = RegionRefiner({OBJ_ID: model}, control_points={OBJ_ID: control_points})
+    errors = {"plain": [], "anchored": []}
+    for seed in range(6):
+        rng = np.random.default_rng(10 + seed)
+        R, t = rotation(rng), np.array([-20.0, 15.0, 750.0])
+        image = _scene(rng, R, t)
+        start = _detection(
+            cv2.Rodrigues(np.radians(8) * np.array([0.8, 0.6, 0.0]))[0] @ R, t * 1.04
+        )
+        start = replace(start, keypoints=project(control_points, R, t, K))
+        for name, refiner in (("plain", plain), ("anchored", anchored)):
+            (refined,) = refiner(image, K, [start])
+            errors[name].append((rotation_error_deg(refined.R, R), abs(refined.t[2] / t[2] - 1)))
+    plain_deg, _ = np.median(errors["plain"], 0)
+    anchored_deg, anchored_depth = np.median(errors["anchored"], 0)
+    assert anchored_deg < 0.75 * plain_deg
+    assert anchored_depth < 0.015
