@@ -7,17 +7,17 @@ contours``):
    ``--refine region``;
 2. the refinement's cost: median ms per refined object and median end-to-end ms per frame
    on four val_blocks frames (640 x 480), with and without refinement;
-3. with ``--sequence DIR`` (a BOP dataset rendered by ``bislim6d synth --sequence``, every
-   scene one sequence): ADD(-S) and the pipeline's frames per second (what ``eval``
-   reports: mean ms per frame of preprocess + inference + postprocess + pnp + refine)
-   detecting on every frame, detecting and refining every frame, and tracking with
+3. with ``--sequence DIR`` (repeatable; a BOP dataset rendered by ``bislim6d synth
+   --sequence``, every scene one sequence): ADD(-S) and the pipeline's frames per second
+   (what ``eval`` reports: mean ms per frame of preprocess + inference + postprocess +
+   pnp + refine) detecting on every frame, detecting and refining every frame, and tracking with
    ``--detect-every N``.
 Rates in percent, means over the objects. ``--scales`` sets the refinement's steps (px
 per segment, one Gauss-Newton step each) and ``--keypoint-weight`` the weight of the
 detections' keypoints (defaults: RegionSettings'); ``--append`` keeps the rows of other
 models or settings. Writes benchmarks/results/region_refine.{md,json}.
 
-Usage: python benchmarks/region_refine.py MODEL [MODEL ...] [--sequence DIR]
+Usage: python benchmarks/region_refine.py MODEL [MODEL ...] [--sequence DIR ...]
     [--detect-every 10] [--threads 2] [--runs 50] [--scales 2,1,1,1,1]
     [--keypoint-weight 0] [--append]
 """
@@ -104,7 +104,8 @@ def sequence_scores(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("models", nargs="+", type=Path)
-    parser.add_argument("--sequence", type=Path, help="a BOP dataset of rendered sequences")
+    parser.add_argument("--sequence", type=Path, action="append", default=[],
+                        help="a BOP dataset of rendered sequences (repeatable)")  # fmt: skip
     parser.add_argument("--detect-every", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--runs", type=int, default=50)
@@ -126,11 +127,9 @@ def main() -> None:
             rows.append(key | {"refine": refine or "none"} | scores)
             print(rows[-1], flush=True)
         rows[-1] |= cost(model, args.threads, args.runs, settings)
-        if args.sequence:
-            for row in sequence_scores(
-                model, args.sequence, args.threads, args.detect_every, settings
-            ):
-                sequence_rows.append(key | row)
+        for root in args.sequence:
+            for row in sequence_scores(model, root, args.threads, args.detect_every, settings):
+                sequence_rows.append(key | {"sequence": str(root)} | row)
                 print(sequence_rows[-1], flush=True)
     lines = report_lines(rows, sequence_rows, args)
     data = {"val_blocks": rows, "sequence": sequence_rows, "threads": args.threads}
@@ -174,7 +173,8 @@ def refine_label(row: dict) -> str:
 def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]:
     """The markdown tables of region_refine.md."""
     models = " ".join(dict.fromkeys(r["model"] for r in rows))
-    sequence = f" --sequence {args.sequence} --detect-every {args.detect_every}"
+    sequence = "".join(f" --sequence {root}" for root in args.sequence)
+    sequence += f" --detect-every {args.detect_every}" if args.sequence else ""
     runs = sorted({f"--scales {','.join(f'{v:g}' for v in r['scales'])} --keypoint-weight "
                    f"{r.get('keypoint_weight', 0.0):g}" for r in rows})  # fmt: skip
     lines = [
@@ -186,7 +186,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         f"{args.threads} threads; refine ms per object: the refine stage over the posed "
         "objects of the frame.",
         f"Reproduce: `python benchmarks/region_refine.py {models}"
-        f"{sequence if args.sequence else ''} --threads {args.threads} SETTINGS [--append]`"
+        f"{sequence} --threads {args.threads} SETTINGS [--append]`"
         f" for each SETTINGS of: `{'`; `'.join(runs)}`. Tracked frames follow with steps "
         f"{steps(list(FOLLOW_SETTINGS.scales))} and no keypoints (the network did not run) "
         "whatever the settings are.",
@@ -207,18 +207,19 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
     if sequence_rows:
         lines += [
             "",
-            f"## Tracking a rendered sequence (`{args.sequence}`)",
+            "## Tracking rendered sequences",
             "",
             "FPS: the pipeline's (mean ms per frame of preprocess, inference, postprocess, "
             "pnp and refine), image reading and scoring not included.",
             "",
-            "| model | mode | refine (steps px; keypoint weight) | frames | recall | 2D proj 5 px "
-            "| ADD(-S) 0.1 d | 5cm5deg | FPS |",
-            "|---|---|---|---:|---:|---:|---:|---:|---:|",
+            "| sequence | model | mode | refine (steps px; keypoint weight) | frames | recall "
+            "| 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg | FPS |",
+            "|---|---|---|---|---:|---:|---:|---:|---:|---:|",
         ]
         for r in sequence_rows:
             lines.append(
-                f"| `{r['model']}` | {r['mode']} | {settings_label(r)} | {r['frames']} | "
+                f"| `{r.get('sequence', '/tmp/seq1')}` | `{r['model']}` | {r['mode']} | "
+                f"{settings_label(r)} | {r['frames']} | "
                 f"{r['recall']:.1f} | "
                 f"{r['proj_5px']:.1f} | {r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | "
                 f"{r['fps']:.1f} |"

@@ -40,10 +40,12 @@ class RegionSettings:
     Lite0 model's poses) and on a rendered sequence, never on ``val_blocks``: five 1 px
     steps gave more ADD(-S) than a 2 px step and four 1 px steps (train_blocks 57.8 ->
     61.2%, rendered 30.8 -> 32.1%) and one histogram per object instead of two. The
-    keypoints' weight 0.1 (against 0.02, 0.05 and 0.2) gave the most 5cm5deg (47.0 ->
-    57.3%, 13.3 -> 15.0%, and 44.1 -> 54.1% on train_blocks with the shipped network)
-    for a mean ADD(-S) change within a point (-0.4, -1.3, +0.1). Histograms of 4 bits
-    per channel, or taken afresh before every step, lost ADD(-S) on train_blocks.
+    keypoints' weight (tried: 0.02, 0.05, 0.1, 0.2) is the largest whose mean ADD(-S)
+    change over train_blocks (Lite0), the rendered sequence and train_blocks (shipped
+    network) stayed within a point: -0.4, -1.3, +0.1 at 0.1 (0.2: -1.4 on average),
+    while 5cm5deg rose 47.0 -> 57.3%, 13.3 -> 15.0% and 44.1 -> 54.1%. The keypoints as
+    a term on the whole pose (depth too) lost ADD(-S) (61.2 -> 59.7% at 0.05). Histograms
+    of 4 bits per channel, or taken afresh before every step, lost ADD(-S) on train_blocks.
 
     Attributes:
         scales: px per line segment, one Gauss-Newton step each, coarse to fine; the
@@ -262,19 +264,20 @@ class _Keypoints:
         objects ``idx`` at poses R (N, 3, 3), t (N, 3) mm."""
         camera = np.einsum("nij,nkj->nki", R[idx], self.control_points[idx]) + t[idx, None]
         points = camera.reshape(-1, 3)
-        residual = self.pixels[idx].reshape(-1, 2) - to_pixels(points, K)  # (n*9, 2)
-        levers = np.repeat(t[idx], 9, axis=0)
+        residual = self.pixels[idx].reshape(-1, 2) - to_pixels(points, K)  # (n*count, 2)
+        count = self.control_points.shape[1]  # control points per object
+        levers = np.repeat(t[idx], count, axis=0)
         J = np.stack(
             [
                 _jacobian(points, levers, np.tile(axis, (len(points), 1)), K)[:, :3]
                 for axis in np.eye(2)
             ],
             axis=1,
-        )  # (n*9, 2, 3)
+        )  # (n*count, 2, 3)
         distance = np.linalg.norm(residual, axis=1)
-        weight = np.repeat(self.weight[idx], 9) / (1 + (distance / robust) ** 2)
-        hessian = np.einsum("kai,k,kaj->kij", J, weight, J).reshape(len(idx), 9, 3, 3)
-        gradient = np.einsum("kai,k,ka->ki", J, weight, residual).reshape(len(idx), 9, 3)
+        weight = np.repeat(self.weight[idx], count) / (1 + (distance / robust) ** 2)
+        hessian = np.einsum("kai,k,kaj->kij", J, weight, J).reshape(len(idx), count, 3, 3)
+        gradient = np.einsum("kai,k,ka->ki", J, weight, residual).reshape(len(idx), count, 3)
         return hessian.sum(axis=1), gradient.sum(axis=1)
 
 
