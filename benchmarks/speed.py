@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import tempfile
 import time
@@ -164,7 +165,7 @@ def run(args: argparse.Namespace, cache: Path) -> dict:
     return {
         "machine": started,
         "machine_at_end": machine_info(),
-        "command": " ".join(["python", "benchmarks/speed.py", *sys.argv[1:]]),
+        "command": shlex.join(["python", "benchmarks/speed.py", *sys.argv[1:]]),
         "note": args.note,
         "images": images_label,
         "calibration": str(calib),
