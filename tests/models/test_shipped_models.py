@@ -42,9 +42,9 @@ VAL_RATES = {  # (model, tta) -> measured rates
     ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.615, "add_s_01d": 0.389},
     ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.643, "add_s_01d": 0.296},
 }
-REFINED_RATES = {  # measured with refine="region" on the same frames
-    "bislim6d_lmo_n": {"proj_5px": 0.677, "add_s_01d": 0.382},
-    "bislim6d_lmo_n_int8": {"proj_5px": 0.652, "add_s_01d": 0.413},
+REFINED_RATES = {  # measured with refine="region" (keypoint weight 0.1) on the same frames
+    "bislim6d_lmo_n": {"proj_5px": 0.693, "add_s_01d": 0.397},
+    "bislim6d_lmo_n_int8": {"proj_5px": 0.693, "add_s_01d": 0.425},
 }
 MARGIN = 0.05
 
