@@ -327,12 +327,15 @@ class _Region:
         x, y, outside = x[ok], y[ok], outside[ok]
         keep = (inside[y, x] != outside) & ~ignored[y, x]
         side_bins = bins[y[keep], x[keep]] + size * outside[keep]
-        fg, bg = np.bincount(side_bins, minlength=2 * size).reshape(2, size)
-        if fg.sum() < 20 or bg.sum() < 20:
+        counts = np.bincount(side_bins, minlength=2 * size).astype(np.float32)
+        fg, bg = counts.reshape(2, size)
+        fg_total, bg_total = fg.sum(), bg.sum()
+        if fg_total < 20 or bg_total < 20:
             return None
-        fg, bg = (fg / fg.sum()).astype(np.float32), (bg / bg.sum()).astype(np.float32)
-        posterior = (fg + 1e-6) / (fg + bg + 2e-6)
-        probability_map = posterior[bins]
+        # P(foreground | colour) of each crop pixel from the normalised histograms, looked
+        # up per pixel: a crop holds fewer pixels than the histograms have bins
+        fg_share, bg_share = fg[bins] / fg_total, bg[bins] / bg_total
+        probability_map = (fg_share + np.float32(1e-6)) / (fg_share + bg_share + np.float32(2e-6))
         probability_map[ignored] = 0.5
         return cls(low.astype(np.float64), probability_map)
 
