@@ -170,6 +170,14 @@ class PoseEstimator:
         Sets this thread's ``last_timings``: ms for preprocess, inference (both summed over
         the TTA passes), postprocess, pnp, and refine with ``refine="region"``.
         """
+        return self.estimate(image, camera)[0]
+
+    def estimate(
+        self, image: np.ndarray, camera: np.ndarray | None = None
+    ) -> tuple[list[Detection], list[float | None]]:
+        """``__call__``'s detections, and each one's fit quality in [0, 1] after region
+        refinement (``RegionRefiner.refine``; None without ``refine="region"`` or where
+        it did not refine)."""
         K = self.camera if camera is None else check_camera(camera, "camera")
         if K is None:
             raise CameraError(
@@ -188,8 +196,9 @@ class PoseEstimator:
             "inference": 1e3 * (inferred - preprocessed),
             **post_timings,
         }
+        qualities: list[float | None] = [None] * len(detections)
         if self.region_refiner is not None:
             refine_start = time.perf_counter()
-            detections = self.region_refiner(bgr, K, detections)
+            detections, qualities = self.region_refiner.refine(bgr, K, detections)
             self._local.timings["refine"] = 1e3 * (time.perf_counter() - refine_start)
-        return detections
+        return detections, qualities

@@ -7,7 +7,10 @@ per object instead of a network pass. A track whose fit quality falls below
 ``keep_ratio`` times its quality on its first followed frame (the object moved too far,
 left the frame or got occluded) makes the next frame a detection frame. Each object
 keeps a track id from one detection frame to the next when a new detection of its class
-lies near its tracked position.
+lies near its tracked position. On a scheduled detection frame (no track lost) each such
+detection takes its track's pose, followed onto the frame, where that fits the image
+better (higher fit quality) than the refined detection: a track that still fits is
+often closer than the network's pose.
 """
 
 from __future__ import annotations
@@ -90,9 +93,15 @@ class Tracker:
             raise CameraError("tracking: no camera intrinsics; pass camera=K")
         self.last_detected = self._lost or self._since_detection % self.detect_every == 0
         if self.last_detected:
-            self.tracks = self._matched(self.estimator(image, camera=K))
-            self._first_quality = {}
+            detections, qualities = self.estimator.estimate(image, camera=K)
             self.last_timings = dict(self.estimator.last_timings)
+            detections = self._matched(detections)
+            if not self._lost:  # the tracks still fit: they compete with the detections
+                start = time.perf_counter()
+                detections = self._better_of(to_bgr8(image), K, detections, qualities)
+                self.last_timings["refine"] += 1e3 * (time.perf_counter() - start)
+            self.tracks = detections
+            self._first_quality = {}
             self._since_detection, self._lost = 1, False
         else:
             self.tracks = self._followed(to_bgr8(image), K)
@@ -109,15 +118,41 @@ class Tracker:
                 continue
             first = self._first_quality.setdefault(detection.track_id, fit)
             self._lost |= fit < self.keep_ratio * first
-            keypoints = project(self.estimator.spec.keypoints_3d[detection.class_id],
-                                detection.R, detection.t, K)  # fmt: skip
-            box = keypoint_boxes(keypoints[None])[0]
-            followed.append(replace(detection, keypoints=keypoints, box=box))
+            followed.append(self._reprojected(detection, K))
         self._lost |= not followed  # nothing left to follow: look again
         # the estimator's stages did not run: 0 ms, so that every frame has the same keys
         self.last_timings = dict.fromkeys(self.last_timings, 0.0)
         self.last_timings["refine"] = 1e3 * (time.perf_counter() - start)
         return followed
+
+    def _better_of(
+        self,
+        bgr: np.ndarray,
+        K: np.ndarray,
+        detections: list[Detection],
+        qualities: list[float | None],
+    ) -> list[Detection]:
+        """The detections (with track ids, refined, of fit ``qualities``), each taking its
+        track's pose followed onto this frame instead where that fits better."""
+        followed, followed_quality = self.follower.refine(bgr, K, self.tracks)
+        tracked = {
+            track.track_id: (track, fit)
+            for track, fit in zip(followed, followed_quality, strict=True)
+            if fit is not None
+        }
+        chosen = []
+        for detection, fit in zip(detections, qualities, strict=True):
+            track, track_fit = tracked.get(detection.track_id, (None, -1.0))
+            if fit is not None and track_fit > fit:
+                detection = self._reprojected(replace(detection, R=track.R, t=track.t), K)
+            chosen.append(detection)
+        return chosen
+
+    def _reprojected(self, detection: Detection, K: np.ndarray) -> Detection:
+        """The detection with keypoints (and box) projected from its pose."""
+        keypoints = project(self.estimator.spec.keypoints_3d[detection.class_id],
+                            detection.R, detection.t, K)  # fmt: skip
+        return replace(detection, keypoints=keypoints, box=keypoint_boxes(keypoints[None])[0])
 
     def _matched(self, detections: list[Detection]) -> list[Detection]:
         """New detections (same order) with track ids: an earlier track's when it is of the

@@ -77,6 +77,15 @@ def test_tracking_follows_what_the_detections_lose(sequence):
     assert tracked["add_s_01d"] == 1.0
 
 
+def test_a_track_that_fits_better_outlives_a_stale_detection(sequence):
+    """Detecting every other frame, the constant model's pose is 16 and 32 mm off on the
+    detection frames 2 and 4: the followed track fits the image better there and is kept,
+    so every frame stays within 0.1 d."""
+    root, model, _ = sequence
+    tracked = _eval(model, root / "bop", "--track", "--detect-every", "2")
+    assert tracked["add_s_01d"] == 1.0
+
+
 def test_the_tracker_runs_the_network_every_n_frames_and_keeps_the_track_id(sequence):
     root, model, poses = sequence
     tracker = Tracker(PoseEstimator(model, refine="region"), detect_every=3)
