@@ -137,9 +137,8 @@ def main() -> None:
 
 
 def row_key(row: dict) -> tuple:
-    """(model, scales, keypoint weight) of a row; rows from before the keypoint weight
-    existed ran without keypoints."""
-    return row["model"], row["scales"], row.get("keypoint_weight", 0.0)
+    """(model, scales, keypoint weight) of a row."""
+    return row["model"], row["scales"], row["keypoint_weight"]
 
 
 def earlier_rows(keys: list[dict]) -> tuple[list[dict], list[dict]]:
@@ -162,7 +161,7 @@ def steps(scales: list[float]) -> str:
 
 def settings_label(row: dict) -> str:
     """``1, 1, 1; keypoints 0.1`` (steps, and the keypoints' weight)."""
-    return f"{steps(row['scales'])}; keypoints {row.get('keypoint_weight', 0.0):g}"
+    return f"{steps(row['scales'])}; keypoints {row['keypoint_weight']:g}"
 
 
 def refine_label(row: dict) -> str:
@@ -176,7 +175,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
     sequence = "".join(f" --sequence {root}" for root in args.sequence)
     sequence += f" --detect-every {args.detect_every}" if args.sequence else ""
     runs = sorted({f"--scales {','.join(f'{v:g}' for v in r['scales'])} --keypoint-weight "
-                   f"{r.get('keypoint_weight', 0.0):g}" for r in rows})  # fmt: skip
+                   f"{r['keypoint_weight']:g}" for r in rows})  # fmt: skip
     lines = [
         "# Region refinement and tracking",
         "",

@@ -3,7 +3,7 @@
 From a pose, the contour points of the nearest view of the object's sparse viewpoint
 model (``contours.py``) are projected into the image. Along each point's projected
 outward normal a correspondence line is sampled; per-pixel foreground probabilities come
-from colour histograms (``histogram_bits`` per channel) of the pixels along the lines
+from colour histograms (5 bits per channel) of the pixels along the lines
 just inside and just outside the projected outline. Each line gives a distribution over
 where the real contour crosses it (the product of smoothed step functions), and one
 Gauss-Newton step moves the pose so that the projected contour goes to the lines' mean
@@ -26,6 +26,8 @@ from .contours import ContourModel
 from .detection import Detection
 from .keypoints import to_pixels
 
+#: Colour quantisation of the histograms: 2**BITS levels per channel.
+HISTOGRAM_BITS = 5
 #: px the crop around an object reaches beyond its lines and ring (room for the pose to move
 #: before the histograms are taken afresh).
 CROP_SLACK_PX = 8
@@ -58,9 +60,6 @@ class RegionSettings:
         ring: px, how far inside and outside the contour the histograms look.
         robust: Cauchy weights on the lines' crossings, scale ``robust`` x the segment
             length in px (0: plain least squares).
-        histogram_bits: colour quantisation of the histograms, 2**bits levels per channel.
-        fresh_histograms: take the histograms afresh before every step (else only when
-            the scale changes).
         keypoint_weight: 1/px^2 weight of each detection's 2D keypoints (the network's
             projections of the control points) in every step's rotation, next to the
             contour's lines (0: contour alone). The lines fix depth and the outline; the
@@ -77,8 +76,6 @@ class RegionSettings:
     translation_prior: float = 0.01
     ring: int = 20
     robust: float = 2.0
-    histogram_bits: int = 5
-    fresh_histograms: bool = False
     keypoint_weight: float = 0.1
     keypoint_robust: float = 4.0
 
@@ -178,7 +175,7 @@ class RegionRefiner:
             if k == 0:
                 nearer = t[:, 2][None, :] < t[:, 2][:, None]  # (N, N): [i, j] j before i
                 occluders = [list(image_points[row]) for row in nearer]
-            if k == 0 or s.fresh_histograms or scale != s.scales[k - 1]:
+            if k == 0 or scale != s.scales[k - 1]:
                 for j, i in enumerate(idx):
                     regions[i] = _Region.around(image, image_points[j], normals[j], occluders[i], s)
             on_image = np.array([regions[i] is not None for i in idx], bool)
@@ -316,8 +313,8 @@ class _Region:
         crop = image[low[1] : high[1], low[0] : high[0]]
         ignored = _fill(crop.shape[:2], [o - low for o in occluders]).astype(bool)
         inside = _fill(crop.shape[:2], [outline - low]).astype(bool)
-        bins = _colour_bins(crop, settings.histogram_bits)
-        size = 1 << (3 * settings.histogram_bits)
+        bins = _colour_bins(crop)
+        size = 1 << (3 * HISTOGRAM_BITS)
         steps = np.arange(1, settings.ring + 1, dtype=np.float64)
         offsets = np.concatenate([-steps, steps])  # inside first, then outside
         xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
@@ -362,10 +359,10 @@ def _fill(shape: tuple[int, int], polygons: list[np.ndarray]) -> np.ndarray:
     return mask
 
 
-def _colour_bins(bgr: np.ndarray, bits: int) -> np.ndarray:
-    """Histogram bin of each pixel (..., 3) uint8 -> (...) int32, ``bits`` per channel."""
-    q = (bgr >> (8 - bits)).astype(np.int32)
-    return (q[..., 0] << (2 * bits)) | (q[..., 1] << bits) | q[..., 2]
+def _colour_bins(bgr: np.ndarray) -> np.ndarray:
+    """Histogram bin of each pixel (..., 3) uint8 -> (...) int32."""
+    q = (bgr >> (8 - HISTOGRAM_BITS)).astype(np.int32)
+    return (q[..., 0] << (2 * HISTOGRAM_BITS)) | (q[..., 1] << HISTOGRAM_BITS) | q[..., 2]
 
 
 def _image_normals(normals: np.ndarray, camera_points: np.ndarray, K: np.ndarray) -> np.ndarray:
