@@ -169,6 +169,19 @@ def refine_label(row: dict) -> str:
     return "none" if row["refine"] == "none" else f"region ({settings_label(row)})"
 
 
+def synth_command(root: Path) -> str:
+    """The ``bislim6d synth`` command that rendered the sequences of ``root`` (from its
+    synth_settings.json; the flags left out were at their defaults)."""
+    settings = json.loads((root / "synth_settings.json").read_text())
+    low, high = settings["scene"]["objects_per_image"]
+    return (
+        f"bislim6d synth ../shared/data/lmo/models {root} --n {settings['n']} --sequence "
+        f"{settings['sequence_frames']} --seed {settings['seed']} --objects-per-image "
+        f"{low}-{high} --backgrounds ../shared/data/backgrounds --camera "
+        "../shared/data/lmo/camera.json"
+    )
+
+
 def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]:
     """The markdown tables of region_refine.md."""
     models = " ".join(dict.fromkeys(r["model"] for r in rows))
@@ -209,7 +222,10 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
             "## Tracking rendered sequences",
             "",
             "FPS: the pipeline's (mean ms per frame of preprocess, inference, postprocess, "
-            "pnp and refine), image reading and scoring not included.",
+            "pnp and refine), image reading and scoring not included. The sequences were "
+            "rendered with:",
+            "",
+            *(f"- `{synth_command(root)}`" for root in args.sequence),
             "",
             "| sequence | model | mode | refine (steps px; keypoint weight) | frames | recall "
             "| 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg | FPS |",

@@ -67,3 +67,26 @@ def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
         assert 0.5 < summary["depth_ratio_median"] < 2
         assert all(0 <= summary[k] <= 100 for k in ("add", "add_true_depth", "add_true_rotation"))
     assert (tmp_path / "error_breakdown.md").read_text().count("\n| ") == len(per_object) + 2
+
+
+def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_path, lmo_dir):
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from region_refine import synth_command
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    first, second = tmp_path / "first", tmp_path / "second"
+    shared = lmo_dir.parents[1]
+    render = ["bislim6d", "synth", str(lmo_dir / "models"), str(first), "--n", "2",
+              "--sequence", "2", "--seed", "3", "--objects-per-image", "8-8", "--backgrounds",
+              str(shared / "data" / "backgrounds"), "--camera", str(lmo_dir / "camera.json"),
+              "--quiet"]  # fmt: skip
+    subprocess.run(render, check=True, capture_output=True, timeout=300)
+    command = synth_command(first).replace(str(first), str(second))
+    command = command.replace("../shared", str(shared)).split()
+    subprocess.run([*command, "--quiet"], check=True, capture_output=True, timeout=300)
+    frames = sorted((first / "train_pbr" / "000000" / "rgb").iterdir())
+    assert len(frames) == 2
+    for frame in frames:
+        again = second / "train_pbr" / "000000" / "rgb" / frame.name
+        assert np.array_equal(cv2.imread(str(frame)), cv2.imread(str(again)))
