@@ -32,6 +32,12 @@ def contours(model, models_dir, views, points) -> None:
     Format: docs/model_format.md, "Contour sidecar".
     """
     spec = load_model(model, threads=1)[1]
+    if not models_dir.is_dir():
+        raise Bislim6dError(
+            f"{shown(models_dir)}: not a folder; MODELS_DIR is a BOP models/ folder "
+            "(models_info.json and obj_XXXXXX.ply), e.g. OUT/models of the `bislim6d synth` "
+            "run that made the training renders"
+        )
     objects = read_models_info(models_dir)
     lacking = [o for o in spec.obj_ids if o not in objects or objects[o].mesh_path is None]
     if lacking:

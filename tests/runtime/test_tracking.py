@@ -171,3 +171,11 @@ def test_contours_refuses_meshes_of_another_size(sequence, tmp_path):
     before = sidecar.read_bytes()
     assert "not the meshes it was trained on" in _error_line("contours", model, models)
     assert sidecar.read_bytes() == before
+
+
+def test_contours_wants_a_models_folder(sequence, tmp_path):
+    root, model, _ = sequence
+    mesh = root / "bop" / "models" / "obj_000010.ply"
+    for wrong in (mesh, tmp_path / "missing"):
+        error = _error_line("contours", model, wrong)
+        assert f"{wrong.name}: not a folder" in error and "OUT/models" in error
