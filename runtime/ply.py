@@ -59,15 +59,30 @@ def _parse_header(path: Path, raw: bytes) -> tuple[str, list[_Element], int]:
         if words[0] == "format":
             fmt = words[1]
         elif words[0] == "element":
+            if len(words) != 3 or not words[2].isdigit():
+                raise ValueError(f"header line {line.strip()!r}: expected 'element NAME COUNT'")
             elements.append(_Element(words[1], int(words[2]), []))
         elif words[0] == "property" and elements:
             if words[1] == "list":
-                elements[-1].list_types = (_PLY_TYPES[words[2]], _PLY_TYPES[words[3]])
+                elements[-1].list_types = (_type(words[2]), _type(words[3]))
             else:
-                elements[-1].properties.append((words[-1], _PLY_TYPES[words[1]]))
+                elements[-1].properties.append((words[-1], _type(words[1])))
     if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
         raise DatasetError(f"{path}: unsupported PLY format {fmt!r}")
     return fmt, elements, body_start
+
+
+def _type(name: str) -> str:
+    """numpy dtype of a PLY property type name."""
+    if name not in _PLY_TYPES:
+        raise ValueError(f"unknown property type {name!r}")
+    return _PLY_TYPES[name]
+
+
+def _take(buf: bytes, offset: int, size: int, el: _Element) -> None:
+    """Check that ``size`` bytes of element ``el`` follow ``offset``."""
+    if offset + size > len(buf):
+        raise ValueError(f"the file ends inside the {el.count} {el.name} records")
 
 
 def _triangulate(polygons: list[np.ndarray]) -> np.ndarray:
@@ -78,21 +93,28 @@ def _triangulate(polygons: list[np.ndarray]) -> np.ndarray:
 def _read_binary(buf: bytes, offset: int, el: _Element, endian: str) -> tuple[dict, int]:
     if el.list_types is None:
         dtype = np.dtype([(n, endian + t) for n, t in el.properties])
+        _take(buf, offset, dtype.itemsize * el.count, el)
         data = np.frombuffer(buf, dtype=dtype, count=el.count, offset=offset)
         return {n: data[n] for n, _ in el.properties}, offset + dtype.itemsize * el.count
     count_t, item_t = el.list_types
+    count_size, item_size = np.dtype(count_t).itemsize, np.dtype(item_t).itemsize
+    if el.count:
+        _take(buf, offset, count_size, el)
     first = int(np.frombuffer(buf, endian + count_t, count=1, offset=offset)[0]) if el.count else 3
     tri = np.dtype([("n", endian + count_t), ("v", endian + item_t, (first,))])
-    data = np.frombuffer(buf, dtype=tri, count=el.count, offset=offset) if el.count else None
-    if data is not None and np.all(data["n"] == first) and not el.properties:
-        return {"faces": data["v"].astype(np.int64)}, offset + tri.itemsize * el.count
+    if el.count and offset + tri.itemsize * el.count <= len(buf) and not el.properties:
+        data = np.frombuffer(buf, dtype=tri, count=el.count, offset=offset)
+        if np.all(data["n"] == first):
+            return {"faces": data["v"].astype(np.int64)}, offset + tri.itemsize * el.count
     # Mixed polygon sizes: walk the records (rare in practice, never in BOP meshes).
     polys = []
     for _ in range(el.count):
+        _take(buf, offset, count_size, el)
         n = int(np.frombuffer(buf, endian + count_t, count=1, offset=offset)[0])
-        offset += np.dtype(count_t).itemsize
+        offset += count_size
+        _take(buf, offset, item_size * n, el)
         polys.append(np.frombuffer(buf, endian + item_t, count=n, offset=offset).astype(np.int64))
-        offset += np.dtype(item_t).itemsize * n
+        offset += item_size * n
     return {"faces": _polys_to_faces(polys)}, offset
 
 
@@ -101,13 +123,36 @@ def _polys_to_faces(polys: list[np.ndarray]) -> np.ndarray:
 
 
 def _read_ascii(lines: list[bytes], start: int, el: _Element) -> tuple[dict, int]:
-    rows = lines[start : start + el.count]
+    rows = [r.split() for r in lines[start : start + el.count]]
+    if len(rows) < el.count:
+        raise ValueError(f"the file ends after {len(rows)} of {el.count} {el.name} rows")
     if el.list_types is None:
-        table = np.array([r.split() for r in rows], dtype=np.float64).reshape(el.count, -1)
+        width = len(el.properties)
+        short = next((i for i, r in enumerate(rows) if len(r) != width), None)
+        if short is not None:
+            raise ValueError(
+                f"{el.name} row {short + 1} has {len(rows[short])} values, expected {width}"
+            )
+        table = _numbers(rows, np.float64, el).reshape(el.count, width)
         cols = {n: table[:, i] for i, (n, _) in enumerate(el.properties)}
         return cols, start + el.count
-    polys = [np.array(r.split()[1:], dtype=np.int64) for r in rows]
+    counts = _numbers([r[0] for r in rows], np.int64, el)
+    polys = [_numbers(r[1:], np.int64, el) for r in rows]
+    wrong = np.flatnonzero(counts != np.array([len(p) for p in polys], np.int64))
+    if len(wrong):
+        row = wrong[0]
+        raise ValueError(
+            f"{el.name} row {row + 1} announces {counts[row]} indices and holds {len(polys[row])}"
+        )
     return {"faces": _polys_to_faces(polys)}, start + el.count
+
+
+def _numbers(values: list, dtype: type, el: _Element) -> np.ndarray:
+    """``values`` (ascii words, nested lists allowed) as an array of ``dtype``."""
+    try:
+        return np.array(values, dtype=dtype)
+    except ValueError:
+        raise ValueError(f"{el.name} rows hold values that are not numbers") from None
 
 
 def read_ply(path: str | Path) -> Mesh:
@@ -130,7 +175,7 @@ def read_ply(path: str | Path) -> Mesh:
             for el in elements:
                 columns[el.name], pos = _read_binary(raw, pos, el, endian)
     except (ValueError, KeyError, IndexError) as exc:
-        raise DatasetError(f"{path}: malformed PLY ({exc})") from exc
+        raise DatasetError(f"{path}: malformed PLY: {exc}") from None
     return _mesh_from_columns(path, columns)
 
 
