@@ -171,7 +171,9 @@ def test_export_checks_its_inputs_before_writing(checkpoint, tmp_path) -> None:
     assert_one_error_line(run_main("export", checkpoint, "--out", "/proc/x.onnx"), "/proc/x.onnx")
     garbage = tmp_path / "garbage.pt"
     garbage.write_bytes(b"not a checkpoint")
-    assert_one_error_line(run_main("export", garbage), "not a readable checkpoint")
+    assert_one_error_line(run_main("export", garbage), "not a readable checkpoint", "zip")
+    garbage.write_bytes(Path(checkpoint).read_bytes()[:-100])  # an interrupted copy
+    assert_one_error_line(run_main("export", garbage), "not a readable checkpoint", "truncated")
 
 
 def test_average_checks_its_output_before_the_work(checkpoint, tmp_path) -> None:
