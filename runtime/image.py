@@ -30,16 +30,27 @@ IMAGE_SUFFIXES = frozenset(
 _MAX_BYTES_PER_PIXEL, _METADATA_BYTES = 16, 1 << 24
 
 
+#: Float images above this are taken for 0-255 values and refused (a [0, 1] image that a
+#: colour transform pushed a little past 1 is clipped instead).
+FLOAT_IMAGE_LIMIT = 2.0
+
+
 def to_bgr8(image: np.ndarray) -> np.ndarray:
     """Normalise an OpenCV-style image to contiguous BGR uint8 (h, w, 3).
 
     Accepts grey (h, w) or (h, w, 1), BGR (h, w, 3) and BGRA (h, w, 4, alpha dropped),
-    in uint8, uint16 (scaled by 255/65535) or float (assumed in [0, 1]; NaN as 0).
+    in uint8, uint16 (scaled by 255/65535) or float in [0, 1] (clipped; NaN as 0).
 
     Raises:
-        ValueError: for shapes or dtypes that are not an image.
+        ValueError: for what is not an image array (a file name, None), shapes or dtypes
+            that are not an image, and float images with values above
+            ``FLOAT_IMAGE_LIMIT`` (0-255 values in a float array).
     """
-    image = np.asarray(image)
+    if not isinstance(image, np.ndarray):
+        raise ValueError(
+            f"expected an image array (h, w[, 3 or 4]), got {type(image).__name__}; read "
+            "image files with cv2.imread or bislim6d.runtime.image.read_image"
+        )
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[:, :, 0]
     if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (3, 4)):
@@ -50,6 +61,11 @@ def to_bgr8(image: np.ndarray) -> np.ndarray:
         image = (image.astype(np.float32) * (255.0 / 65535.0) + 0.5).astype(np.uint8)
     elif image.dtype.kind == "f":
         finite = np.nan_to_num(image, nan=0.0, posinf=1.0, neginf=0.0)
+        if finite.max() > FLOAT_IMAGE_LIMIT:
+            raise ValueError(
+                f"float images hold values in [0, 1]; this one reaches {finite.max():g} "
+                "(0-255 values: divide by 255 or pass uint8; an HDR image: tone-map it first)"
+            )
         image = (np.clip(finite, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
     elif image.dtype != np.uint8:
         raise ValueError(f"unsupported image dtype {image.dtype}")
