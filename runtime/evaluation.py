@@ -298,5 +298,21 @@ def evaluate(
     frames = frames_to_evaluate(dataset, targets) if frames is None else frames
     results = []
     for frame in frames:
-        results += evaluate_frame(frame, detect(frame), dataset, points, targets)
+        results += evaluate_frame(frame, _detections(detect, frame), dataset, points, targets)
     return EvaluationReport.of(results, names)
+
+
+def _detections(detect: Callable[[Frame], list[Detection]], frame: Frame) -> list[Detection]:
+    """``detect(frame)``, checked to be a list (or tuple) of Detection."""
+    found = detect(frame)
+    if isinstance(found, list | tuple):
+        stray = next((d for d in found if not isinstance(d, Detection)), None)
+        if stray is None:
+            return list(found)
+        kind = f"a {type(found).__name__} with an item of type {type(stray).__name__}"
+    else:
+        kind = type(found).__name__
+    raise TypeError(
+        f"detect returned {kind} for scene {frame.scene_id} image {frame.im_id}; expected a "
+        "list of Detection (what PoseEstimator returns)"
+    )

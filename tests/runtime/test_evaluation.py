@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.detection import Detection
@@ -73,6 +74,16 @@ def test_a_far_away_detection_still_matches_but_fails(tmp_path):
     dets = [detection(spec, 1, I3, np.array([0.0, 0, 3000]), 0.9)]
     result = [r for r in evaluate(dataset, lambda f: dets).instances if r.obj_id == 11][0]
     assert result.detected and not any(result.correct.values())
+
+
+@pytest.mark.parametrize(
+    ("returned", "kind"),
+    [(None, "NoneType"), (5, "int"), ([1, 2], "a list with an item of type int")],
+)
+def test_a_detect_that_returns_no_detections_list_is_named(tmp_path, returned, kind):
+    _, dataset = dataset_with_two_instances(tmp_path)
+    with pytest.raises(TypeError, match=f"detect returned {kind} for scene 1 image 0"):
+        evaluate(dataset, lambda f: returned)
 
 
 def test_summary_errors_are_medians_over_posed_instances():
