@@ -75,16 +75,18 @@ def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_pa
         from region_refine import synth_command
     finally:
         sys.path.remove(str(SCRIPTS))
+    cli = [sys.executable, "-c", "from bislim6d.runtime.cli import main; main()"]
     first, second = tmp_path / "first", tmp_path / "second"
     shared = lmo_dir.parents[1]
-    render = ["bislim6d", "synth", str(lmo_dir / "models"), str(first), "--n", "2",
-              "--sequence", "2", "--seed", "3", "--objects-per-image", "8-8", "--backgrounds",
-              str(shared / "data" / "backgrounds"), "--camera", str(lmo_dir / "camera.json"),
-              "--quiet"]  # fmt: skip
-    subprocess.run(render, check=True, capture_output=True, timeout=300)
+    render = ["synth", str(lmo_dir / "models"), str(first), "--n", "2", "--sequence", "2",
+              "--seed", "3", "--objects-per-image", "8-8",
+              "--backgrounds", str(shared / "data" / "backgrounds"),
+              "--camera", str(lmo_dir / "camera.json")]  # fmt: skip
+    subprocess.run([*cli, *render, "--quiet"], check=True, capture_output=True, timeout=300)
     command = synth_command(first).replace(str(first), str(second))
-    command = command.replace("../shared", str(shared)).split()
-    subprocess.run([*command, "--quiet"], check=True, capture_output=True, timeout=300)
+    program, *args = command.replace("../shared", str(shared)).split()
+    assert program == "bislim6d"
+    subprocess.run([*cli, *args, "--quiet"], check=True, capture_output=True, timeout=300)
     frames = sorted((first / "train_pbr" / "000000" / "rgb").iterdir())
     assert len(frames) == 2
     for frame in frames:
