@@ -91,20 +91,21 @@ class Tracker:
         K = self.estimator.camera if camera is None else check_camera(camera, "camera")
         if K is None:
             raise CameraError("tracking: no camera intrinsics; pass camera=K")
+        bgr = to_bgr8(image)  # once per frame; the estimator takes it as it is
         self.last_detected = self._lost or self._since_detection % self.detect_every == 0
         if self.last_detected:
-            detections, qualities = self.estimator.estimate(image, camera=K)
+            detections, qualities = self.estimator.estimate(bgr, camera=K)
             self.last_timings = dict(self.estimator.last_timings)
             detections = self._matched(detections)
             if not self._lost:  # the tracks still fit: they compete with the detections
                 start = time.perf_counter()
-                detections = self._better_of(to_bgr8(image), K, detections, qualities)
+                detections = self._better_of(bgr, K, detections, qualities)
                 self.last_timings["refine"] += 1e3 * (time.perf_counter() - start)
             self.tracks = detections
             self._first_quality = {}
             self._since_detection, self._lost = 1, False
         else:
-            self.tracks = self._followed(to_bgr8(image), K)
+            self.tracks = self._followed(bgr, K)
             self._since_detection += 1
         return list(self.tracks)
 
