@@ -28,6 +28,7 @@ from .model import session_options
 from .postprocess import PostProcessor
 from .sources import Source
 from .synthetic import SYNTHETIC_IMAGE_SIZE, SYNTHETIC_K, synthetic_raw
+from .tracking import Tracker
 
 
 @dataclass
@@ -37,7 +38,7 @@ class BenchmarkResult:
     Attributes:
         stages: stage -> {"median": ms, "p90": ms, "mean": ms}; includes ``total``.
         runs: number of timed runs.
-        fps: 1000 / median total ms.
+        fps: 1000 / median total ms (``settings["fps_of"]`` says when it is the mean).
         settings: what was measured (threads, input, ...).
         gflops: the network's GFLOPs per image, if known.
         peak_gflops: this CPU's measured peak GFLOP/s (``peak_gflops``), if measured.
@@ -83,7 +84,13 @@ class BenchmarkResult:
         lines = [f"{'stage':<12}{'median ms':>11}{'p90 ms':>9}"]
         for stage, s in self.stages.items():
             lines.append(f"{stage:<12}{s['median']:>11.3f}{s['p90']:>9.3f}")
-        lines.append(f"FPS (1000 / median total): {self.fps:.1f} over {self.runs} runs")
+        fps_of = self.settings.get("fps_of", "median")
+        lines.append(f"FPS (1000 / {fps_of} total): {self.fps:.1f} over {self.runs} runs")
+        if self.settings.get("mode") == "tracking":
+            lines.append(
+                f"tracking: the network ran on {self.settings['detected_frames']} of "
+                f"{self.runs} frames (--detect-every {self.settings['detect_every']})"
+            )
         if self.settings.get("passes", 1) > 1:
             lines.append(f"test-time augmentation: {self.settings['passes']} passes per image")
         if self.peak_gflops is not None:
@@ -107,8 +114,11 @@ def benchmark_images(source: str | Path | None, count: int = 4) -> list[np.ndarr
     return images
 
 
-def summarize(timings: list[dict[str, float]], settings: dict) -> BenchmarkResult:
-    """Median/p90/mean per stage of a list of per-run timings (ms); ``total`` is their sum."""
+def summarize(
+    timings: list[dict[str, float]], settings: dict, fps_of: str = "median"
+) -> BenchmarkResult:
+    """Median/p90/mean per stage of a list of per-run timings (ms); ``total`` is their sum.
+    FPS is 1000 / the ``fps_of`` ("median" or "mean") total."""
     stages = list(timings[0])
     table = np.array([[run[s] for s in stages] for run in timings])
     table = np.column_stack([table, table.sum(axis=1)])
@@ -120,7 +130,9 @@ def summarize(timings: list[dict[str, float]], settings: dict) -> BenchmarkResul
         }
         for name, col in zip([*stages, "total"], table.T, strict=True)
     }
-    return BenchmarkResult(stats, len(timings), 1e3 / stats["total"]["median"], settings)
+    if fps_of != "median":
+        settings = {**settings, "fps_of": fps_of}
+    return BenchmarkResult(stats, len(timings), 1e3 / stats["total"][fps_of], settings)
 
 
 def _time(run: Callable[[int], dict[str, float]], warmup: int, runs: int) -> list[dict[str, float]]:
@@ -149,7 +161,43 @@ def benchmark_estimator(
         return dict(estimator.last_timings)
 
     passes = len(estimator.shifts)
+    settings = _pipeline_settings(estimator, images)
+    result = summarize(_time(run, warmup, runs), settings)
+    result.gflops = None if gflops is None else gflops * passes
+    result.peak_gflops = peak
+    return result
+
+
+def benchmark_tracker(
+    tracker: Tracker, images: list[np.ndarray], warmup: int = 10, runs: int = 100
+) -> BenchmarkResult:
+    """Time tracking through ``images`` (BGR uint8) in order, cycling: give the frames of
+    one sequence (the wrap-around is a cut that the tracker has to recover from).
+
+    FPS is 1000 / the mean total ms: detection frames cost several times what followed
+    frames do, and the mean is what a sequence costs per frame (the median would be a
+    followed frame's).
+    """
+    detected = []
+
+    def run(i: int) -> dict[str, float]:
+        tracker(images[i % len(images)])
+        detected.append(tracker.last_detected)
+        return dict(tracker.last_timings)
+
+    timings = _time(run, warmup, runs)
     settings = {
+        **_pipeline_settings(tracker.estimator, images),
+        "mode": "tracking",
+        "detect_every": tracker.detect_every,
+        "detected_frames": int(sum(detected[warmup:])),
+    }
+    return summarize(timings, settings, fps_of="mean")
+
+
+def _pipeline_settings(estimator: PoseEstimator, images: list[np.ndarray]) -> dict:
+    """What a pipeline benchmark measured: the estimator's settings and the images."""
+    return {
         "mode": "pipeline",
         "backend": estimator.backend,
         "threads": estimator.threads,
@@ -159,12 +207,8 @@ def benchmark_estimator(
         "pnp": estimator.postprocessor.pnp.method,
         "pose": estimator.postprocessor.pose,
         "refine": estimator.refine,
-        "passes": passes,
+        "passes": len(estimator.shifts),
     }
-    result = summarize(_time(run, warmup, runs), settings)
-    result.gflops = None if gflops is None else gflops * passes
-    result.peak_gflops = peak
-    return result
 
 
 def benchmark_postprocess(

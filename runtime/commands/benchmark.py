@@ -11,6 +11,7 @@ from ..benchmark import (
     benchmark_estimator,
     benchmark_images,
     benchmark_postprocess,
+    benchmark_tracker,
     machine_info,
     peak_gflops,
 )
@@ -18,6 +19,7 @@ from ..estimator import PoseEstimator
 from ..model import BACKENDS, load_model
 from ..pnp import PNP_METHODS
 from ..synthetic import SYNTHETIC_K, synthetic_spec
+from ..tracking import Tracker
 from .options import (
     MAX_PER_CLASS_OPTION,
     POSE_OPTION,
@@ -25,6 +27,8 @@ from .options import (
     REFINE_OPTION,
     THREADS_OPTION,
     TTA_OPTION,
+    track_options,
+    track_refinement,
 )
 
 
@@ -76,19 +80,28 @@ from .options import (
 )
 @POSE_OPTION
 @REFINE_OPTION
+@track_options
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_class,
               backends, precision, postprocess_only, objects, size, gflops, peak,
-              pose, refine, as_json) -> None:  # fmt: skip
+              pose, refine, track, detect_every, as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
     Stages: preprocess (letterbox, HWC->CHW, /255), inference (the backend), postprocess
     (decode + NMS + mapping to image pixels), pnp, and refine with --refine region (lm
-    runs inside pnp). With --postprocess-only, MODEL is
+    runs inside pnp). With --track the --source frames are one sequence, taken in order
+    (cycled), and FPS is 1000 / the mean total (frames where the network ran cost several
+    times the others). With --postprocess-only, MODEL is
     optional: without it a generated 10-class model of --size x --size input is used.
     """
-    if postprocess_only and refine is not None:
-        raise click.UsageError("--refine times the whole pipeline: leave out --postprocess-only")
+    if postprocess_only and (refine is not None or track):
+        flag = "--track" if track else "--refine"
+        raise click.UsageError(f"{flag} times the whole pipeline: leave out --postprocess-only")
+    if track and (gflops is not None or peak):
+        raise click.UsageError(
+            "--gflops and --peak rate the network, which --track skips on most frames"
+        )
+    refine = track_refinement(track, refine)
     if postprocess_only:
         if model is not None:
             spec = load_model(model, threads=1)[1]
@@ -114,9 +127,13 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
                 estimator.camera = SYNTHETIC_K
             if peak and peak_value is None:  # the CPU's peak, once for all backends
                 peak_value = peak_gflops(threads, "quantization" in estimator.spec.training)
-            results[backend] = benchmark_estimator(
-                estimator, images, warmup, runs, gflops, peak_value
-            )
+            if track:
+                tracker = Tracker(estimator, detect_every)
+                results[backend] = benchmark_tracker(tracker, images, warmup, runs)
+            else:
+                results[backend] = benchmark_estimator(
+                    estimator, images, warmup, runs, gflops, peak_value
+                )
         _report(results, precision, as_json)
         return
     if as_json:

@@ -179,3 +179,20 @@ def test_contours_wants_a_models_folder(sequence, tmp_path):
     for wrong in (mesh, tmp_path / "missing"):
         error = _error_line("contours", model, wrong)
         assert f"{wrong.name}: not a folder" in error and "OUT/models" in error
+
+
+def test_benchmark_track_times_the_sequence_by_its_mean_frame(sequence):
+    root, model, _ = sequence
+    rgb = root / "bop" / "test" / "000001" / "rgb"
+    args = ["benchmark", str(model), "--source", str(rgb), "--track", "--detect-every", "2",
+            "--runs", str(FRAMES), "--warmup", "0", "--threads", "1"]  # fmt: skip
+    result = CliRunner().invoke(cli, [*args, "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["settings"]["mode"] == "tracking" and report["settings"]["refine"] == "region"
+    assert report["settings"]["detected_frames"] == FRAMES // 2
+    assert report["fps"] == pytest.approx(1000 / report["stages_ms"]["total"]["mean"])
+    table = CliRunner().invoke(cli, args).output
+    assert "FPS (1000 / mean total)" in table and "ran on 3 of 6 frames" in table
+    refused = CliRunner().invoke(cli, [*args, "--peak"])
+    assert refused.exit_code == 2 and "--track skips" in refused.output
