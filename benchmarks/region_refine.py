@@ -13,13 +13,15 @@ contours``):
    pnp + refine) detecting on every frame, detecting and refining every frame, and tracking with
    ``--detect-every N``.
 Rates in percent, means over the objects. ``--scales`` sets the refinement's steps (px
-per segment, one Gauss-Newton step each) and ``--keypoint-weight`` the weight of the
-detections' keypoints (defaults: RegionSettings'); ``--append`` keeps the rows of other
-models or settings. Writes benchmarks/results/region_refine.{md,json}.
+per segment, one Gauss-Newton step each), ``--keypoint-weight`` the weight of the
+detections' keypoints, ``--histogram-prior`` the histograms' prior count and
+``--histogram-refresh`` the steps before which they are taken afresh (defaults:
+RegionSettings'; settings are chosen by ``region_selection.py``); ``--append`` keeps the
+rows of other models or settings. Writes benchmarks/results/region_refine.{md,json}.
 
 Usage: python benchmarks/region_refine.py MODEL [MODEL ...] [--sequence DIR ...]
     [--detect-every 10] [--threads 2] [--runs 50] [--scales 2,1,1,1,1]
-    [--keypoint-weight 0] [--append]
+    [--keypoint-weight 0] [--histogram-prior 0] [--histogram-refresh 3] [--append]
 """
 
 from __future__ import annotations
@@ -40,6 +42,9 @@ from bislim6d.runtime.evaluation import evaluate
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.region import RegionSettings
 from bislim6d.runtime.tracking import FOLLOW_SETTINGS, Tracker
+
+#: What ``settings_label`` lists.
+SETTINGS_HEADER = "steps px; keypoint weight; histogram prior; retaken before step"
 
 
 def with_settings(estimator: PoseEstimator, settings: RegionSettings) -> PoseEstimator:
@@ -113,11 +118,24 @@ def main() -> None:
                         default=RegionSettings().scales)  # fmt: skip
     parser.add_argument("--keypoint-weight", type=float,
                         default=RegionSettings().keypoint_weight)  # fmt: skip
+    parser.add_argument("--histogram-prior", type=float,
+                        default=RegionSettings().histogram_prior)  # fmt: skip
+    parser.add_argument("--histogram-refresh", type=steps_list,
+                        default=RegionSettings().histogram_refresh,
+                        help="comma-separated steps; '' for none")  # fmt: skip
     parser.add_argument("--append", action="store_true", help="keep other rows")
     args = parser.parse_args()
     names = [os.path.relpath(model.resolve(), REPO) for model in args.models]
-    settings = replace(RegionSettings(), scales=args.scales, keypoint_weight=args.keypoint_weight)
-    keys = [{"model": name, "scales": list(args.scales), "keypoint_weight": args.keypoint_weight}
+    settings = replace(
+        RegionSettings(),
+        scales=args.scales,
+        keypoint_weight=args.keypoint_weight,
+        histogram_prior=args.histogram_prior,
+        histogram_refresh=args.histogram_refresh,
+    )
+    keys = [{"model": name, "scales": list(args.scales), "keypoint_weight": args.keypoint_weight,
+             "histogram_prior": args.histogram_prior,
+             "histogram_refresh": list(args.histogram_refresh)}
             for name in names]  # fmt: skip
     rows, sequence_rows = earlier_rows(keys) if args.append else ([], [])
     for model, key in zip(args.models, keys, strict=True):
@@ -136,9 +154,21 @@ def main() -> None:
     write_results("region_refine", data, lines)
 
 
+def steps_list(text: str) -> tuple[int, ...]:
+    """``3`` or ``1,3`` -> (3,) or (1, 3); '' -> ()."""
+    return tuple(int(v) for v in text.split(",") if v.strip())
+
+
+def histogram_settings(row: dict) -> tuple[float, list[int]]:
+    """(prior count, refresh steps) of a row; rows written before these settings
+    existed ran without either."""
+    return row.get("histogram_prior", 0.0), row.get("histogram_refresh", [])
+
+
 def row_key(row: dict) -> tuple:
-    """(model, scales, keypoint weight) of a row."""
-    return row["model"], row["scales"], row["keypoint_weight"]
+    """(model, scales, keypoint weight, prior count, refresh steps) of a row."""
+    prior, refresh = histogram_settings(row)
+    return row["model"], row["scales"], row["keypoint_weight"], prior, refresh
 
 
 def earlier_rows(keys: list[dict]) -> tuple[list[dict], list[dict]]:
@@ -160,12 +190,28 @@ def steps(scales: list[float]) -> str:
 
 
 def settings_label(row: dict) -> str:
-    """``1, 1, 1; keypoints 0.1`` (steps, and the keypoints' weight)."""
-    return f"{steps(row['scales'])}; keypoints {row['keypoint_weight']:g}"
+    """``1, 1, 1; keypoints 0.1; prior 0.5; retake 3`` (steps, the keypoints' weight, the
+    histograms' prior count and the steps before which they are taken afresh)."""
+    prior, refresh = histogram_settings(row)
+    retake = ", ".join(map(str, refresh)) or "none"
+    return (
+        f"{steps(row['scales'])}; keypoints {row['keypoint_weight']:g}; prior {prior:g}; "
+        f"retake {retake}"
+    )
+
+
+def settings_flags(row: dict) -> str:
+    """The command-line flags that give a row's settings."""
+    prior, refresh = histogram_settings(row)
+    return (
+        f"--scales {','.join(f'{v:g}' for v in row['scales'])} --keypoint-weight "
+        f"{row['keypoint_weight']:g} --histogram-prior {prior:g} --histogram-refresh "
+        f"'{','.join(map(str, refresh))}'"
+    )
 
 
 def refine_label(row: dict) -> str:
-    """``none`` or ``region (1, 1, 1, 1, 1; keypoints 0.1)``."""
+    """``none`` or ``region (1, 1, 1, 1, 1; keypoints 0.1; prior 0.5; retake 3)``."""
     return "none" if row["refine"] == "none" else f"region ({settings_label(row)})"
 
 
@@ -187,8 +233,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
     models = " ".join(dict.fromkeys(r["model"] for r in rows))
     sequence = "".join(f" --sequence {root}" for root in args.sequence)
     sequence += f" --detect-every {args.detect_every}" if args.sequence else ""
-    runs = sorted({f"--scales {','.join(f'{v:g}' for v in r['scales'])} --keypoint-weight "
-                   f"{r['keypoint_weight']:g}" for r in rows})  # fmt: skip
+    runs = sorted({settings_flags(r) for r in rows})
     lines = [
         "# Region refinement and tracking",
         "",
@@ -200,10 +245,10 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         f"Reproduce: `python benchmarks/region_refine.py {models}"
         f"{sequence} --threads {args.threads} SETTINGS [--append]`"
         f" for each SETTINGS of: `{'`; `'.join(runs)}`. Tracked frames follow with steps "
-        f"{steps(list(FOLLOW_SETTINGS.scales))} and no keypoints (the network did not run) "
-        "whatever the settings are.",
+        f"{steps(list(FOLLOW_SETTINGS.scales))}, no keypoints (the network did not run) and "
+        f"histogram prior {FOLLOW_SETTINGS.histogram_prior:g} whatever the settings are.",
         "",
-        "| model | refine (steps px; keypoint weight) | recall | 2D proj 5 px | ADD(-S) 0.1 d "
+        f"| model | refine ({SETTINGS_HEADER}) | recall | 2D proj 5 px | ADD(-S) 0.1 d "
         "| 5cm5deg | median depth err % | median rot err deg | ms per frame "
         "| refine ms per object |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -227,7 +272,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
             "",
             *(f"- `{synth_command(root)}`" for root in args.sequence),
             "",
-            "| sequence | model | mode | refine (steps px; keypoint weight) | frames | recall "
+            f"| sequence | model | mode | refine ({SETTINGS_HEADER}) | frames | recall "
             "| 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg | FPS |",
             "|---|---|---|---|---:|---:|---:|---:|---:|---:|",
         ]

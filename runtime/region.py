@@ -3,8 +3,9 @@
 From a pose, the contour points of the nearest view of the object's sparse viewpoint
 model (``contours.py``) are projected into the image. Along each point's projected
 outward normal a correspondence line is sampled; per-pixel foreground probabilities come
-from colour histograms (5 bits per channel) of the pixels along the lines
-just inside and just outside the projected outline. Each line gives a distribution over
+from colour histograms (5 bits per channel, with a prior count in every bin) of the
+pixels along the lines just inside and just outside the projected outline, taken at the
+start and once more after three steps. Each line gives a distribution over
 where the real contour crosses it (the product of smoothed step functions), and one
 Gauss-Newton step moves the pose so that the projected contour goes to the lines' mean
 crossings, each weighted by the inverse variance of its crossing and a Cauchy weight of
@@ -47,7 +48,15 @@ class RegionSettings:
     network) stayed within a point: -0.4, -1.3, +0.1 at 0.1 (0.2: -1.4 on average),
     while 5cm5deg rose 47.0 -> 57.3%, 13.3 -> 15.0% and 44.1 -> 54.1%. The keypoints as
     a term on the whole pose (depth too) lost ADD(-S) (61.2 -> 59.7% at 0.05). Histograms
-    of 4 bits per channel, or taken afresh before every step, lost ADD(-S) on train_blocks.
+    of 4 bits per channel, or taken afresh before every step, lost ADD(-S) on train_blocks
+    (both tried without a prior count).
+    The histograms' prior count and their one retake were chosen on six sets, none of
+    them ``val_blocks`` (``benchmarks/region_selection.py``, results in
+    ``benchmarks/results/region_selection.md``): ADD(-S) from the shipped network's
+    poses on train_blocks 55.6 -> 57.9%, from those poses perturbed 43.2 -> 45.7%; from
+    the Lite0 model's 60.8 -> 62.9% and 45.5 -> 49.4%, and 30.8 -> 32.1% and 20.4 ->
+    27.6% on two rendered sequences. Prior counts of 0.3 and 1.0 and a retake before
+    step 2 or 4 instead scored within a point or two of these, either way.
 
     Attributes:
         scales: px per line segment, one Gauss-Newton step each, coarse to fine; the
@@ -66,6 +75,12 @@ class RegionSettings:
             keypoints hold the rotation the network saw (their reprojection error enters
             as a function of the rotation alone).
         keypoint_robust: px, Cauchy scale of the keypoints' residuals.
+        histogram_prior: a count added to every colour bin of both histograms (a
+            Dirichlet prior): a colour seen once or twice among a few thousand pixels no
+            longer reads as certain foreground or background (0: none).
+        histogram_refresh: steps (0-based) before which the histograms are taken afresh
+            around the current pose, besides the first step and wherever the scale
+            changes.
     """
 
     scales: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
@@ -78,6 +93,8 @@ class RegionSettings:
     robust: float = 2.0
     keypoint_weight: float = 0.1
     keypoint_robust: float = 4.0
+    histogram_prior: float = 0.5
+    histogram_refresh: tuple[int, ...] = (3,)
 
 
 class RegionRefiner:
@@ -175,9 +192,10 @@ class RegionRefiner:
             if k == 0:
                 nearer = t[:, 2][None, :] < t[:, 2][:, None]  # (N, N): [i, j] j before i
                 occluders = [list(image_points[row]) for row in nearer]
-            if k == 0 or scale != s.scales[k - 1]:
+            if k == 0 or k in s.histogram_refresh or scale != s.scales[k - 1]:
                 for j, i in enumerate(idx):
-                    regions[i] = _Region.around(image, image_points[j], normals[j], occluders[i], s)
+                    outline = image_points[j]
+                    regions[i] = _take(image, outline, normals[j], occluders[i], regions[i], s)
             on_image = np.array([regions[i] is not None for i in idx], bool)
             active[idx[~on_image]] = False
             idx, camera_points = idx[on_image], camera_points[on_image]
@@ -278,63 +296,103 @@ class _Keypoints:
         return hessian.sum(axis=1), gradient.sum(axis=1)
 
 
-@dataclass
-class _Region:
-    """Colour statistics of one object's surroundings and the pixels to ignore.
+@dataclass(frozen=True)
+class _Crop:
+    """The part of an image around one object that its colour statistics come from.
 
     Attributes:
-        offset: (2,) px of the crop's top-left corner in the image.
-        probability_map: (H, W) float32 P(foreground | colour) of each crop pixel, 0.5
-            on pixels of nearer objects.
+        low: (2,) int px, the crop's top-left corner (x, y) in the image.
+        high: (2,) int px, its bottom-right corner (exclusive).
+        bins: (h, w) int32 colour bin of each crop pixel.
+        ignored: (h, w) bool, the pixels of nearer objects.
     """
 
-    offset: np.ndarray
-    probability_map: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    bins: np.ndarray
+    ignored: np.ndarray
 
     @classmethod
     def around(
         cls,
         image: np.ndarray,
         outline: np.ndarray,
-        normals: np.ndarray,
         occluders: list[np.ndarray],
         settings: RegionSettings,
-    ) -> _Region | None:
-        """Colour histograms along the lines, 1..ring px inside ``outline`` (keeping only
-        pixels within it: lines across thin parts would reach the background) and outside
-        it (keeping only pixels outside); None when off the image or too few pixels."""
-        height, width = image.shape[:2]
-        # the lines' reach and the histograms' ring, with room for the pose to move
-        margin = max(settings.ring, settings.segments * max(settings.scales) / 2) + CROP_SLACK_PX
-        low = np.maximum(np.floor(outline.min(axis=0) - margin), 0).astype(int)
-        high = np.minimum(np.ceil(outline.max(axis=0) + margin), [width, height]).astype(int)
+    ) -> _Crop | None:
+        """The crop that ``outline`` (P, 2) px needs; None when it is (almost) off the image."""
+        low, high = _bounds(outline, image.shape[:2], settings, CROP_SLACK_PX)
         if np.any(high - low < 8):
             return None
         crop = image[low[1] : high[1], low[0] : high[0]]
         ignored = _fill(crop.shape[:2], [o - low for o in occluders]).astype(bool)
-        inside = _fill(crop.shape[:2], [outline - low]).astype(bool)
-        bins = _colour_bins(crop)
+        return cls(low, high, _colour_bins(crop), ignored)
+
+    def holds(self, outline: np.ndarray, image_shape: tuple[int, ...], settings) -> bool:
+        """Whether this crop covers all that ``outline`` (P, 2) px needs (no slack)."""
+        low, high = _bounds(outline, image_shape[:2], settings, 0)
+        return bool(np.all(low >= self.low) and np.all(high <= self.high))
+
+
+def _bounds(
+    outline: np.ndarray, image_shape: tuple[int, int], settings: RegionSettings, slack: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(2,) int top-left and (2,) int bottom-right (exclusive) px of the image part that
+    ``outline`` (P, 2) px needs: the lines' reach and the histograms' ring, and ``slack``
+    px of room for the pose to move."""
+    height, width = image_shape
+    margin = max(settings.ring, settings.segments * max(settings.scales) / 2) + slack
+    low = np.maximum(np.floor(outline.min(axis=0) - margin), 0).astype(int)
+    high = np.minimum(np.ceil(outline.max(axis=0) + margin), [width, height]).astype(int)
+    return low, high
+
+
+@dataclass
+class _Region:
+    """Colour statistics of one object's surroundings and the pixels to ignore.
+
+    Attributes:
+        crop: the _Crop they were taken in (kept for the next take while it suffices).
+        probability_map: (h, w) float32 P(foreground | colour) of each crop pixel, 0.5
+            on pixels of nearer objects.
+    """
+
+    crop: _Crop
+    probability_map: np.ndarray
+
+    @classmethod
+    def around(
+        cls, crop: _Crop, outline: np.ndarray, normals: np.ndarray, settings: RegionSettings
+    ) -> _Region | None:
+        """Colour histograms along the lines, 1..ring px inside ``outline`` (keeping only
+        pixels within it: lines across thin parts would reach the background) and outside
+        it (keeping only pixels outside); None when too few pixels."""
+        bins, ignored, low = crop.bins, crop.ignored, crop.low
+        inside = _fill(bins.shape, [outline - low]).astype(bool)
         size = 1 << (3 * HISTOGRAM_BITS)
         steps = np.arange(1, settings.ring + 1, dtype=np.float64)
         offsets = np.concatenate([-steps, steps])  # inside first, then outside
         xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
         x, y = xy.reshape(-1, 2).astype(np.int32).T
         outside = np.tile(offsets > 0, len(outline))
-        ok = (x >= 0) & (y >= 0) & (x < crop.shape[1]) & (y < crop.shape[0])
+        ok = (x >= 0) & (y >= 0) & (x < bins.shape[1]) & (y < bins.shape[0])
         x, y, outside = x[ok], y[ok], outside[ok]
         keep = (inside[y, x] != outside) & ~ignored[y, x]
         side_bins = bins[y[keep], x[keep]] + size * outside[keep]
-        counts = np.bincount(side_bins, minlength=2 * size).astype(np.float32)
-        fg, bg = counts.reshape(2, size)
-        fg_total, bg_total = fg.sum(), bg.sum()
-        if fg_total < 20 or bg_total < 20:
+        counts = np.bincount(side_bins, minlength=2 * size)
+        fg, bg = counts[:size], counts[size:]
+        fg_count, bg_count = fg.sum(), bg.sum()
+        if fg_count < 20 or bg_count < 20:
             return None
-        # P(foreground | colour) of each crop pixel from the normalised histograms, looked
-        # up per pixel: a crop holds fewer pixels than the histograms have bins
-        fg_share, bg_share = fg[bins] / fg_total, bg[bins] / bg_total
+        # P(foreground | colour) of each crop pixel from the histograms (with the prior
+        # count in every bin), looked up per pixel: a crop holds about as many pixels as
+        # the histograms have bins
+        prior = np.float32(settings.histogram_prior)
+        fg_share = (fg[bins].astype(np.float32) + prior) / np.float32(fg_count + prior * size)
+        bg_share = (bg[bins].astype(np.float32) + prior) / np.float32(bg_count + prior * size)
         probability_map = (fg_share + np.float32(1e-6)) / (fg_share + bg_share + np.float32(2e-6))
         probability_map[ignored] = 0.5
-        return cls(low.astype(np.float64), probability_map)
+        return cls(crop, probability_map)
 
     def foreground_probability(
         self, points: np.ndarray, normals: np.ndarray, offsets: np.ndarray
@@ -342,13 +400,31 @@ class _Region:
         """(P, M) P(foreground) at ``offsets`` (M,) px along each line (points, normals:
         (P, 2)), bilinear between pixels; 0.5 (no information) off the crop and on
         ignored pixels."""
-        xy = points[:, None, :] + offsets[None, :, None] * normals[:, None, :] - self.offset
+        xy = points[:, None, :] + offsets[None, :, None] * normals[:, None, :] - self.crop.low
         map_x = xy[..., 0].astype(np.float32)
         map_y = xy[..., 1].astype(np.float32)
         return cv2.remap(
             self.probability_map, map_x, map_y, cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT, borderValue=0.5,
         ).astype(np.float64)  # fmt: skip
+
+
+def _take(
+    image: np.ndarray,
+    outline: np.ndarray,
+    normals: np.ndarray,
+    occluders: list[np.ndarray],
+    previous: _Region | None,
+    settings: RegionSettings,
+) -> _Region | None:
+    """The colour statistics around ``outline`` (P, 2) px with ``normals`` (P, 2), in the
+    previous take's crop while that still covers the outline's needs; None when off the
+    image or too few pixels."""
+    if previous is not None and previous.crop.holds(outline, image.shape, settings):
+        crop = previous.crop
+    else:
+        crop = _Crop.around(image, outline, occluders, settings)
+    return _Region.around(crop, outline, normals, settings) if crop is not None else None
 
 
 def _fill(shape: tuple[int, int], polygons: list[np.ndarray]) -> np.ndarray:

@@ -42,8 +42,10 @@ from .region import RegionRefiner, RegionSettings
 #: 14 px instead of 20) scored 28.3-28.7% there, but with 10 px the test's fast box is
 #: lost (its stale outline's ring takes in the other side), so the ring stays 20 px.
 #: No keypoint term: a followed track's keypoints are its last pose's projections, not
-#: the network's.
-FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0), keypoint_weight=0.0)
+#: the network's. No histogram prior count: with one (0.5), tracking the Lite0 model's
+#: detections scored 23.8 instead of 25.8% on the seed-0 sequence and 54.0 instead of
+#: 53.7% on the seed-2 one (detection frames refined with the defaults either way).
+FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0), keypoint_weight=0.0, histogram_prior=0.0)
 
 
 class Tracker:

@@ -92,3 +92,27 @@ def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_pa
     for frame in frames:
         again = second / "train_pbr" / "000000" / "rgb" / frame.name
         assert np.array_equal(cv2.imread(str(frame)), cv2.imread(str(again)))
+
+
+def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
+    cli = [sys.executable, "-c", "from bislim6d.runtime.cli import main; main()"]
+    sequence = tmp_path / "sequence"
+    render = ["synth", str(lmo_dir / "models"), str(sequence), "--n", "2", "--sequence", "2",
+              "--seed", "3", "--objects-per-image", "8-8", "--camera",
+              str(lmo_dir / "camera.json"), "--quiet"]  # fmt: skip
+    subprocess.run([*cli, *render], check=True, capture_output=True, timeout=300)
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_n.onnx"
+    run_script("region_selection.py", str(model), "--sequence", str(sequence), "--frames", "2",
+               "--draws", "1", "--out", str(tmp_path), "--settings",
+               '{"histogram_prior": 0, "histogram_refresh": []}')  # fmt: skip
+    rows = json.loads((tmp_path / "region_selection.json").read_text())["rows"]
+    assert [r["settings"] for r in rows] == [
+        None,
+        {},
+        {"histogram_prior": 0, "histogram_refresh": []},
+    ]
+    for row in rows:
+        scores = [row[name] for name in ("train_blocks", "perturbed 0", str(sequence))]
+        assert all(0 <= s[k] <= 100 for s in scores for k in ("add_s_01d", "5cm5deg"))
+        assert (row["refine_ms_per_object"] is None) == (row["settings"] is None)
+    assert (tmp_path / "region_selection.md").read_text().count("\n| ") == 1 + len(rows)

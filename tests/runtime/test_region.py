@@ -14,7 +14,7 @@ from bislim6d.runtime.detection import Detection
 from bislim6d.runtime.keypoints import project
 from bislim6d.runtime.region import RegionRefiner, RegionSettings
 
-from .helpers import box_mesh, box_scene, rotation, rotation_error_deg
+from .helpers import box_mesh, box_scene, coverage, rotation, rotation_error_deg
 
 SIZE = (80.0, 100.0, 60.0)
 K = np.array([[572.4, 0.0, 325.3], [0.0, 573.6, 242.0], [0.0, 0.0, 1.0]])
@@ -98,3 +98,33 @@ def test_keypoints_hold_the_rotation():
     anchored_deg, anchored_depth = np.median(errors["anchored"], 0)
     assert anchored_deg < 0.75 * plain_deg
     assert anchored_depth < 0.015
+
+
+def _shared_palette_scene(rng, R, t):
+    """The box at (R, t) where box and background draw from one palette of 40 colours
+    (the box: 80% from its first half), so that each colour's side shows only in counts."""
+    palette = rng.integers(0, 256, (40, 3))
+    inside = coverage(box_mesh(SIZE), R, t, K, SHAPE)[..., None]
+    background = palette[rng.integers(0, 40, SHAPE)]
+    favoured = rng.random(SHAPE) < 0.8
+    box = palette[np.where(favoured, rng.integers(0, 20, SHAPE), rng.integers(0, 40, SHAPE))]
+    noisy = inside * box + (1 - inside) * background + rng.normal(0, 6, (*SHAPE, 3))
+    return np.clip(noisy, 0, 255).astype(np.uint8)
+
+
+def test_histogram_prior_tempers_weak_colour_evidence(refiner):
+    """Where the box and the background share their colours, the histograms' prior count
+    (the default) keeps chance counts from reading as certain: over 8 poses started 29 mm
+    off, the median translation error is under 0.75x that without it."""
+    without_prior = RegionRefiner(refiner.models, RegionSettings(histogram_prior=0.0))
+    errors = {refiner: [], without_prior: []}
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        R, t = rotation(rng), np.array([30.0, -20.0, 700.0])
+        start_R = cv2.Rodrigues(np.radians(6) * np.array([0.6, 0.0, 0.8]))[0] @ R
+        start_t = t * 1.04 + [6.0, -4.0, 0.0]
+        image = _shared_palette_scene(rng, R, t)
+        for candidate, found in errors.items():
+            (refined,) = candidate(image, K, [_detection(start_R, start_t)])
+            found.append(np.linalg.norm(refined.t - t))
+    assert np.median(errors[refiner]) < 0.75 * np.median(errors[without_prior])
