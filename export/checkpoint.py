@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import errno
+import pickle
 import zipfile
 from pathlib import Path
 
@@ -10,6 +11,9 @@ import torch
 
 from .config import TrainConfig, config_from_dict
 from .nn.model import PoseNet
+
+#: How torch's weights-only unpickler starts its message for a forbidden object.
+_OTHER_OBJECTS = "Weights only load failed"
 
 
 def save_checkpoint(state: dict, path: Path) -> None:
@@ -42,7 +46,16 @@ def load_checkpoint(path: str | Path) -> dict:
             "or another kind of file)"
         )
     try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
+        # tensors and plain data only: unpickling other objects could run any code
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        if str(exc).startswith(_OTHER_OBJECTS):
+            raise ValueError(
+                f"{path}: holds Python objects other than tensors and plain data, so it was "
+                "not written by bislim6d train; not loaded, since unpickling them could run "
+                "code"
+            ) from None
+        raise ValueError(f"{path}: not a readable checkpoint ({exc})") from None
     except Exception as exc:  # torch raises many types for a bad file
         raise ValueError(f"{path}: not a readable checkpoint ({exc})") from None
     if not isinstance(state, dict) or "config" not in state or "ema" not in state:

@@ -328,7 +328,9 @@ class _Crop:
         ignored = _fill(crop.shape[:2], [o - low for o in occluders]).astype(bool)
         return cls(low, high, _colour_bins(crop), ignored)
 
-    def holds(self, outline: np.ndarray, image_shape: tuple[int, ...], settings) -> bool:
+    def holds(
+        self, outline: np.ndarray, image_shape: tuple[int, ...], settings: RegionSettings
+    ) -> bool:
         """Whether this crop covers all that ``outline`` (P, 2) px needs (no slack)."""
         low, high = _bounds(outline, image_shape[:2], settings, 0)
         return bool(np.all(low >= self.low) and np.all(high <= self.high))

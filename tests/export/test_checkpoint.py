@@ -97,3 +97,26 @@ def test_a_keypoints_only_checkpoint_starts_a_network_with_direct_channels(
     assert widened.shape[2] == kept.shape[2] + 7
     assert torch.allclose(widened[..., : kept.shape[2]], kept, atol=1e-5)
     assert torch.equal(direct.head.convs[0].bias[-7:], fresh), "direct channels stay initial"
+
+
+def _touch(path: str) -> None:
+    Path(path).touch()
+
+
+class _Trap:
+    """Unpickling it would call ``_touch(marker)``: code that a checkpoint file runs."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return _touch, (str(self.marker),)
+
+
+def test_a_checkpoint_that_would_run_code_is_refused_unrun(tmp_path: Path) -> None:
+    marker = tmp_path / "ran"
+    path = tmp_path / "trap.pt"
+    torch.save({"config": {}, "ema": {}, "extra": _Trap(marker)}, path)
+    with pytest.raises(ValueError, match="Python objects other than tensors"):
+        load_checkpoint(path)
+    assert not marker.exists()
