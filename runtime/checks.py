@@ -20,6 +20,20 @@ def probability(name: str, value: object) -> float:
     return float(value)
 
 
+def non_negative(name: str, value: object, positive: bool = False) -> float:
+    """A finite real number of at least 0 (above 0 with ``positive``)."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, Real)
+        or not np.isfinite(value)
+        or value < 0
+        or (positive and value == 0)
+    ):
+        wanted = "above 0" if positive else "of at least 0"
+        raise OptionError(f"{name} must be a finite number {wanted}, got {value!r}")
+    return float(value)
+
+
 def count(name: str, value: object, maximum: int | None = None) -> int:
     """An integer from 1 to ``maximum`` (no upper limit when None)."""
     if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:

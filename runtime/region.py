@@ -23,8 +23,10 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
+from . import checks
 from .contours import ContourModel
 from .detection import Detection
+from .errors import OptionError
 from .keypoints import to_pixels
 
 #: Colour quantisation of the histograms: 2**BITS levels per channel.
@@ -95,6 +97,31 @@ class RegionSettings:
     keypoint_robust: float = 4.0
     histogram_prior: float = 0.5
     histogram_refresh: tuple[int, ...] = (3,)
+
+    def __post_init__(self) -> None:
+        """OptionError naming the first setting out of its range."""
+        for scale in _tuple("scales", self.scales, empty=False):
+            checks.non_negative("scales", scale, positive=True)
+        for step in _tuple("histogram_refresh", self.histogram_refresh):
+            checks.count("histogram_refresh", step)  # steps past the last one never come
+        if checks.count("segments", self.segments) < 2:
+            raise OptionError(f"segments must be at least 2 (per line), got {self.segments}")
+        checks.count("ring", self.ring)
+        for name in ("slope", "keypoint_robust"):
+            checks.non_negative(name, getattr(self, name), positive=True)
+        for name in ("rotation_prior", "translation_prior", "robust", "keypoint_weight",
+                     "histogram_prior"):  # fmt: skip
+            checks.non_negative(name, getattr(self, name))
+        if not 0 < checks.non_negative("step_contrast", self.step_contrast) < 0.5:
+            raise OptionError(f"step_contrast must lie in (0, 0.5), got {self.step_contrast!r}")
+
+
+def _tuple(name: str, value: object, empty: bool = True) -> tuple:
+    """``value`` when it is a tuple (non-empty unless ``empty``), else OptionError."""
+    if not isinstance(value, tuple) or not (value or empty):
+        kind = "a tuple" if empty else "a non-empty tuple"
+        raise OptionError(f"{name} must be {kind}, got {value!r}")
+    return value
 
 
 class RegionRefiner:

@@ -11,6 +11,7 @@ import pytest
 
 from bislim6d.runtime.contours import build_contour_model
 from bislim6d.runtime.detection import Detection
+from bislim6d.runtime.errors import OptionError
 from bislim6d.runtime.keypoints import project
 from bislim6d.runtime.region import RegionRefiner, RegionSettings
 
@@ -128,3 +129,22 @@ def test_histogram_prior_tempers_weak_colour_evidence(refiner):
             (refined,) = candidate(image, K, [_detection(start_R, start_t)])
             found.append(np.linalg.norm(refined.t - t))
     assert np.median(errors[refiner]) < 0.75 * np.median(errors[without_prior])
+
+
+@pytest.mark.parametrize(
+    ("settings", "named"),
+    [
+        ({"histogram_prior": -1.0}, "histogram_prior"),
+        ({"scales": ()}, "scales"),
+        ({"scales": [1.0, 1.0]}, "scales"),
+        ({"scales": (1.0, 0.0)}, "scales"),
+        ({"step_contrast": 0.5}, "step_contrast"),
+        ({"histogram_refresh": (0,)}, "histogram_refresh"),
+        ({"segments": 1}, "segments"),
+        ({"slope": float("nan")}, "slope"),
+        ({"keypoint_weight": True}, "keypoint_weight"),
+    ],
+)
+def test_settings_out_of_range_are_refused_by_name(settings, named):
+    with pytest.raises(OptionError, match=named):
+        RegionSettings(**settings)
