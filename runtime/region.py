@@ -229,13 +229,8 @@ class RegionRefiner:
             image_points, normals = image_points[on_image], normals[on_image]
             if not len(idx):
                 break
-            offsets = (np.arange(s.segments) - (s.segments - 1) / 2) * scale
-            foreground = np.stack([
-                regions[i].foreground_probability(image_points[j], normals[j], offsets)
-                for j, i in enumerate(idx)
-            ])  # (n, P, M)  # fmt: skip
-            mean, variance = _crossings(foreground.reshape(-1, len(offsets)), offsets, scale, s)
-            mean, variance = mean.reshape(len(idx), -1), variance.reshape(len(idx), -1)
+            stepping = [regions[i] for i in idx]
+            mean, variance = _line_crossings(stepping, image_points, normals, scale, s)
             keep = np.isfinite(mean)
             quality[idx] = np.sum(keep & (np.abs(np.where(keep, mean, 0.0)) <= FIT_PX), 1)
             quality[idx] /= mean.shape[1]
@@ -245,17 +240,11 @@ class RegionRefiner:
             if not len(idx):
                 break
             mean, variance = np.where(keep, mean[enough], 0.0), variance[enough]
-            J = _jacobian(
-                camera_points[enough].reshape(-1, 3),
-                np.repeat(t[idx], mean.shape[1], axis=0),
-                normals[enough].reshape(-1, 2),
-                K,
-            ).reshape(*mean.shape, 6)
-            weight = np.where(keep, 1.0 / (variance + scale**2), 0.0)
-            if s.robust > 0:
-                weight = weight / (1.0 + (mean / (s.robust * scale)) ** 2)
-            hessian = np.einsum("npi,np,npj->nij", J, weight, J) + prior
-            gradient = np.einsum("npi,np->ni", J, weight * mean)
+            weight = _line_weights(mean, variance, keep, scale, s.robust)
+            hessian, gradient = _line_terms(
+                camera_points[enough], normals[enough], t[idx], mean, weight, K
+            )
+            hessian += prior
             if anchors is not None:
                 keypoint_hessian, keypoint_gradient = anchors.rotation_terms(
                     idx, R, t, K, s.keypoint_robust
@@ -436,6 +425,55 @@ class _Region:
             self.probability_map, map_x, map_y, cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT, borderValue=0.5,
         ).astype(np.float64)  # fmt: skip
+
+
+def _line_crossings(
+    regions: list[_Region],
+    image_points: np.ndarray,
+    normals: np.ndarray,
+    scale: float,
+    settings: RegionSettings,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and variance (n, P) px of where each of n objects' P lines, at ``image_points``
+    (n, P, 2) px along ``normals`` (n, P, 2), crosses the image's contour (``_crossings``;
+    NaN mean where a line tells nothing), with segments of ``scale`` px."""
+    offsets = (np.arange(settings.segments) - (settings.segments - 1) / 2) * scale
+    foreground = np.stack([
+        region.foreground_probability(points, line_normals, offsets)
+        for region, points, line_normals in zip(regions, image_points, normals, strict=True)
+    ])  # (n, P, M)  # fmt: skip
+    mean, variance = _crossings(foreground.reshape(-1, len(offsets)), offsets, scale, settings)
+    return mean.reshape(len(regions), -1), variance.reshape(len(regions), -1)
+
+
+def _line_weights(
+    mean: np.ndarray, variance: np.ndarray, keep: np.ndarray, scale: float, robust: float
+) -> np.ndarray:
+    """(n, P) weight of each line's crossing (mean, variance: (n, P) px) in a step: its
+    inverse variance (at least one segment's), Cauchy-weighted at ``robust`` segments
+    (0: not), 0 where ``keep`` is False."""
+    weight = np.where(keep, 1.0 / (variance + scale**2), 0.0)
+    return weight / (1.0 + (mean / (robust * scale)) ** 2) if robust > 0 else weight
+
+
+def _line_terms(
+    camera_points: np.ndarray,
+    normals: np.ndarray,
+    t: np.ndarray,
+    mean: np.ndarray,
+    weight: np.ndarray,
+    K: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Newton Hessian (n, 6, 6) and gradient (n, 6) of n objects' lines: contour
+    points (n, P, 3) mm with image normals (n, P, 2), objects at t (n, 3) mm, crossings
+    ``mean`` (n, P) px weighted by ``weight`` (n, P)."""
+    J = _jacobian(
+        camera_points.reshape(-1, 3),
+        np.repeat(t, mean.shape[1], axis=0),
+        normals.reshape(-1, 2),
+        K,
+    ).reshape(*mean.shape, 6)
+    return np.einsum("npi,np,npj->nij", J, weight, J), np.einsum("npi,np->ni", J, weight * mean)
 
 
 def _take(
