@@ -105,7 +105,8 @@ class Tracker:
                 self.last_timings["refine"] += 1e3 * (time.perf_counter() - start)
             self.tracks = detections
             self._first_quality = {}
-            self._since_detection, self._lost = 1, False
+            # nothing that can be followed (no detection refined): detect again next frame
+            self._since_detection, self._lost = 1, all(q is None for q in qualities)
         else:
             self.tracks = self._followed(bgr, K)
             self._since_detection += 1

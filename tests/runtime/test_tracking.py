@@ -196,3 +196,16 @@ def test_benchmark_track_times_the_sequence_by_its_mean_frame(sequence):
     assert "FPS (1000 / mean total)" in table and "ran on 3 of 6 frames" in table
     refused = CliRunner().invoke(cli, [*args, "--peak"])
     assert refused.exit_code == 2 and "--track skips" in refused.output
+
+
+def test_a_frame_with_nothing_to_follow_is_followed_by_a_detection(sequence, monkeypatch):
+    root, model, _ = sequence
+    estimator = PoseEstimator(model, refine="region")
+    tracker = Tracker(estimator, detect_every=10)
+    images = sorted((root / "bop" / "test" / "000001" / "rgb").glob("*.png"))
+    estimate = estimator.estimate
+    monkeypatch.setattr(estimator, "estimate", lambda image, camera=None: ([], []))
+    assert tracker(read_image(images[0])) == [] and tracker.last_detected
+    monkeypatch.setattr(estimator, "estimate", estimate)
+    (detection,) = tracker(read_image(images[1]))
+    assert tracker.last_detected and detection.track_id is not None
