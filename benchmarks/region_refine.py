@@ -126,17 +126,12 @@ def main() -> None:
     parser.add_argument("--append", action="store_true", help="keep other rows")
     args = parser.parse_args()
     names = [os.path.relpath(model.resolve(), REPO) for model in args.models]
-    settings = replace(
-        RegionSettings(),
-        scales=args.scales,
-        keypoint_weight=args.keypoint_weight,
-        histogram_prior=args.histogram_prior,
-        histogram_refresh=args.histogram_refresh,
-    )
-    keys = [{"model": name, "scales": list(args.scales), "keypoint_weight": args.keypoint_weight,
-             "histogram_prior": args.histogram_prior,
-             "histogram_refresh": list(args.histogram_refresh)}
-            for name in names]  # fmt: skip
+    chosen = {name: getattr(args, name) for name in
+              ("scales", "keypoint_weight", "histogram_prior", "histogram_refresh")}  # fmt: skip
+    settings = replace(RegionSettings(), **chosen)
+    # JSON-like keys (lists, not tuples), so that they compare with rows read back
+    recorded = {k: list(v) if isinstance(v, tuple) else v for k, v in chosen.items()}
+    keys = [{"model": name, **recorded} for name in names]
     rows, sequence_rows = earlier_rows(keys) if args.append else ([], [])
     for model, key in zip(args.models, keys, strict=True):
         for refine in (None, "region"):

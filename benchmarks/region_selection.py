@@ -168,10 +168,7 @@ def report_lines(rows: list[dict], args) -> list[str]:
     """The markdown table of region_selection.md."""
     models = " ".join(dict.fromkeys(r["model"] for r in rows))
     sequences = "".join(f" --sequence {root}" for root in args.sequence)
-    settings = " ".join(
-        f"'{json.dumps({k: list(v) if isinstance(v, tuple) else v for k, v in o.items()})}'"
-        for o in args.settings
-    )
+    settings = " ".join(f"'{json.dumps(overrides)}'" for overrides in args.settings)
     names = [k for k in rows[0] if k not in ("model", "settings", "refine_ms_per_object")]
     shown = [n for n in names if not n.startswith("perturbed")]
     columns = shown[:1] + ["perturbed"] * (args.draws > 0) + shown[1:]

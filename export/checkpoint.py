@@ -48,15 +48,13 @@ def load_checkpoint(path: str | Path) -> dict:
     try:
         # tensors and plain data only: unpickling other objects could run any code
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as exc:
-        if str(exc).startswith(_OTHER_OBJECTS):
+    except Exception as exc:  # torch raises many types for a bad file
+        if isinstance(exc, pickle.UnpicklingError) and str(exc).startswith(_OTHER_OBJECTS):
             raise ValueError(
                 f"{path}: holds Python objects other than tensors and plain data, so it was "
                 "not written by bislim6d train; not loaded, since unpickling them could run "
                 "code"
             ) from None
-        raise ValueError(f"{path}: not a readable checkpoint ({exc})") from None
-    except Exception as exc:  # torch raises many types for a bad file
         raise ValueError(f"{path}: not a readable checkpoint ({exc})") from None
     if not isinstance(state, dict) or "config" not in state or "ema" not in state:
         raise ValueError(f"{path}: not a bislim6d training checkpoint")

@@ -79,7 +79,7 @@ def _type(name: str) -> str:
     return _PLY_TYPES[name]
 
 
-def _take(buf: bytes, offset: int, size: int, el: _Element) -> None:
+def _check_room(buf: bytes, offset: int, size: int, el: _Element) -> None:
     """Check that ``size`` bytes of element ``el`` follow ``offset``."""
     if offset + size > len(buf):
         raise ValueError(f"the file ends inside the {el.count} {el.name} records")
@@ -93,13 +93,13 @@ def _triangulate(polygons: list[np.ndarray]) -> np.ndarray:
 def _read_binary(buf: bytes, offset: int, el: _Element, endian: str) -> tuple[dict, int]:
     if el.list_types is None:
         dtype = np.dtype([(n, endian + t) for n, t in el.properties])
-        _take(buf, offset, dtype.itemsize * el.count, el)
+        _check_room(buf, offset, dtype.itemsize * el.count, el)
         data = np.frombuffer(buf, dtype=dtype, count=el.count, offset=offset)
         return {n: data[n] for n, _ in el.properties}, offset + dtype.itemsize * el.count
     count_t, item_t = el.list_types
     count_size, item_size = np.dtype(count_t).itemsize, np.dtype(item_t).itemsize
     if el.count:
-        _take(buf, offset, count_size, el)
+        _check_room(buf, offset, count_size, el)
     first = int(np.frombuffer(buf, endian + count_t, count=1, offset=offset)[0]) if el.count else 3
     tri = np.dtype([("n", endian + count_t), ("v", endian + item_t, (first,))])
     if el.count and offset + tri.itemsize * el.count <= len(buf) and not el.properties:
@@ -109,10 +109,10 @@ def _read_binary(buf: bytes, offset: int, el: _Element, endian: str) -> tuple[di
     # Mixed polygon sizes: walk the records (rare in practice, never in BOP meshes).
     polys = []
     for _ in range(el.count):
-        _take(buf, offset, count_size, el)
+        _check_room(buf, offset, count_size, el)
         n = int(np.frombuffer(buf, endian + count_t, count=1, offset=offset)[0])
         offset += count_size
-        _take(buf, offset, item_size * n, el)
+        _check_room(buf, offset, item_size * n, el)
         polys.append(np.frombuffer(buf, endian + item_t, count=n, offset=offset).astype(np.int64))
         offset += item_size * n
     return {"faces": _polys_to_faces(polys)}, offset

@@ -318,13 +318,11 @@ class _Crop:
 
     Attributes:
         low: (2,) int px, the crop's top-left corner (x, y) in the image.
-        high: (2,) int px, its bottom-right corner (exclusive).
         bins: (h, w) int32 colour bin of each crop pixel.
         ignored: (h, w) bool, the pixels of nearer objects.
     """
 
     low: np.ndarray
-    high: np.ndarray
     bins: np.ndarray
     ignored: np.ndarray
 
@@ -342,14 +340,14 @@ class _Crop:
             return None
         crop = image[low[1] : high[1], low[0] : high[0]]
         ignored = _fill(crop.shape[:2], [o - low for o in occluders]).astype(bool)
-        return cls(low, high, _colour_bins(crop), ignored)
+        return cls(low, _colour_bins(crop), ignored)
 
     def holds(
         self, outline: np.ndarray, image_shape: tuple[int, ...], settings: RegionSettings
     ) -> bool:
         """Whether this crop covers all that ``outline`` (P, 2) px needs (no slack)."""
         low, high = _bounds(outline, image_shape[:2], settings, 0)
-        return bool(np.all(low >= self.low) and np.all(high <= self.high))
+        return bool(np.all(low >= self.low) and np.all(high <= self.low + self.bins.shape[::-1]))
 
 
 def _bounds(

@@ -13,6 +13,8 @@ import numpy as np
 from bislim6d.export.nn.model import NETWORKS
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
+#: The bislim6d command of this interpreter (the CI's venv puts none on PATH).
+CLI = [sys.executable, "-c", "from bislim6d.runtime.cli import main; main()"]
 
 
 def run_script(name: str, *args: str) -> subprocess.CompletedProcess:
@@ -75,18 +77,17 @@ def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_pa
         from region_refine import synth_command
     finally:
         sys.path.remove(str(SCRIPTS))
-    cli = [sys.executable, "-c", "from bislim6d.runtime.cli import main; main()"]
     first, second = tmp_path / "first", tmp_path / "second"
     shared = lmo_dir.parents[1]
     render = ["synth", str(lmo_dir / "models"), str(first), "--n", "2", "--sequence", "2",
               "--seed", "3", "--objects-per-image", "8-8",
               "--backgrounds", str(shared / "data" / "backgrounds"),
               "--camera", str(lmo_dir / "camera.json")]  # fmt: skip
-    subprocess.run([*cli, *render, "--quiet"], check=True, capture_output=True, timeout=300)
+    subprocess.run([*CLI, *render, "--quiet"], check=True, capture_output=True, timeout=300)
     command = synth_command(first).replace(str(first), str(second))
     program, *args = command.replace("../shared", str(shared)).split()
     assert program == "bislim6d"
-    subprocess.run([*cli, *args, "--quiet"], check=True, capture_output=True, timeout=300)
+    subprocess.run([*CLI, *args, "--quiet"], check=True, capture_output=True, timeout=300)
     frames = sorted((first / "train_pbr" / "000000" / "rgb").iterdir())
     assert len(frames) == 2
     for frame in frames:
@@ -95,12 +96,11 @@ def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_pa
 
 
 def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
-    cli = [sys.executable, "-c", "from bislim6d.runtime.cli import main; main()"]
     sequence = tmp_path / "sequence"
     render = ["synth", str(lmo_dir / "models"), str(sequence), "--n", "2", "--sequence", "2",
               "--seed", "3", "--objects-per-image", "8-8", "--camera",
               str(lmo_dir / "camera.json"), "--quiet"]  # fmt: skip
-    subprocess.run([*cli, *render], check=True, capture_output=True, timeout=300)
+    subprocess.run([*CLI, *render], check=True, capture_output=True, timeout=300)
     model = SCRIPTS.parent / "models" / "bislim6d_lmo_n.onnx"
     run_script("region_selection.py", str(model), "--sequence", str(sequence), "--frames", "2",
                "--draws", "1", "--out", str(tmp_path), "--settings",
