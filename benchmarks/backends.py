@@ -1,6 +1,7 @@
 """End-to-end speed of the shipped models on each inference backend, in alternating rounds.
 
-Every (model, backend) pair gets a ``PoseEstimator`` on 2 threads (``--threads``); the
+Every (model, backend) pair gets a ``PoseEstimator`` on 2 threads (``--threads``),
+OpenVINO twice (f32 and bf16, once where the CPU has no bf16 units); the
 rounds cycle through all pairs, each round running every pair on the same real 640x480
 LM-O frames (letterbox, network, decode + NMS, PnP of every detection), so that a change
 in the machine's speed while it runs (other jobs share its cores) touches all pairs alike.
@@ -34,6 +35,14 @@ SHIPPED = tuple(
 )
 
 
+def engine_label(estimator: PoseEstimator) -> str:
+    """``onnxruntime``, or ``openvino`` and the precision it runs (bf16 asked of a CPU
+    without bf16 units runs f32: that pair is then timed once)."""
+    if estimator.backend == "openvino":
+        return f"openvino {estimator.session.precision}"
+    return estimator.backend
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=12)
@@ -43,15 +52,19 @@ def main() -> None:
     parser.add_argument("--name", default="backends_speed", help="results file name")
     args = parser.parse_args()
     models = args.model or list(SHIPPED)
-    backends = ["onnxruntime"] + (["openvino"] if openvino_available() else [])
+    engines = [("onnxruntime", "f32")]
+    if openvino_available():
+        engines += [("openvino", "f32"), ("openvino", "bf16")]
     scene = SHARED / "data" / "lmo" / "test" / "000002"
     frames = [read_image(p) for p in sorted((scene / "rgb").glob("*.png"))[: args.frames]]
     K = read_camera_json(SHARED / "data" / "lmo" / "camera.json")
-    estimators = {
-        (model.stem, backend): PoseEstimator(model, K, threads=args.threads, backend=backend)
-        for model in models
-        for backend in backends
-    }
+    estimators = {}
+    for model in models:
+        for backend, precision in engines:
+            estimator = PoseEstimator(
+                model, K, threads=args.threads, backend=backend, precision=precision
+            )
+            estimators.setdefault((model.stem, engine_label(estimator)), estimator)
     total = {pair: [] for pair in estimators}
     network = {pair: [] for pair in estimators}
     for estimator in estimators.values():  # warm-up
@@ -77,8 +90,11 @@ def main() -> None:
     lines = [
         f"# End-to-end speed per backend ({machine['cpu']}, {args.threads} threads)",
         "",
+        f"Instruction sets: {', '.join(machine['isa']) or 'none of note'}.",
+        "",
         f"`python benchmarks/backends.py --rounds {args.rounds} --frames {args.frames} "
-        f"--threads {args.threads}{''.join(f' --model {m}' for m in args.model or [])}`: "
+        f"--threads {args.threads}{''.join(f' --model {m}' for m in args.model or [])}"
+        f"{'' if args.name == 'backends_speed' else f' --name {args.name}'}`: "
         f"{args.frames} real LM-O frames (640x480), alternating "
         f"rounds, medians; load average {machine['load_average_1_5_15']}.",
         "",

@@ -10,11 +10,15 @@ temporary folder. Then scores on LM-O val_blocks (``bislim6d eval`` with
 640x480 frame, alternating rounds, medians):
 
 - onnxruntime fp32 and the shipped onnxruntime INT8 file,
-- OpenVINO f32 on the fp32 file and OpenVINO on the NNCF file.
+- OpenVINO f32 and bf16 on the fp32 file, and OpenVINO on the NNCF file with the layers
+  left in float in f32 and in bf16 (bf16 runs as f32 on CPUs without bf16 units).
 
-Writes ``benchmarks/results/openvino_int8.{md,json}``.
+Writes ``benchmarks/results/NAME.{md,json}`` (``--name``, default ``openvino_int8``),
+headed by the CPU it ran on: INT8 and bf16 speed and INT8 arithmetic depend on the CPU's
+instruction sets.
 
 Usage: python benchmarks/openvino_int8.py [--threads 2] [--rounds 6] [--preset mixed]
+    [--name openvino_int8]
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from _common import (
 )
 
 from bislim6d.export.quantize import excluded_nodes
+from bislim6d.runtime.benchmark import machine_info
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import session_options
@@ -76,40 +81,48 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
     parser.add_argument("--preset", choices=("mixed", "performance"), default="mixed")
+    parser.add_argument("--name", default="openvino_int8", help="results file name")
     args = parser.parse_args()
+    machine = machine_info()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_nncf_"))
     calibration = calibration_folder(work, "train_blocks.txt")
     nncf_file = nncf_quantize(FP32, work / "bislim6d_lmo_n_nncf.xml", calibration, args.preset)
-    cases = {
-        "onnxruntime fp32": (FP32, "onnxruntime"),
-        "onnxruntime INT8 (shipped file)": (ORT_INT8, "onnxruntime"),
-        "OpenVINO f32": (FP32, "openvino"),
-        "OpenVINO NNCF INT8": (nncf_file, "openvino"),
+    cases = {  # name: (file, backend, OpenVINO precision of what stays in float)
+        "onnxruntime fp32": (FP32, "onnxruntime", None),
+        "onnxruntime INT8 (shipped file)": (ORT_INT8, "onnxruntime", None),
+        "OpenVINO f32": (FP32, "openvino", "f32"),
+        "OpenVINO bf16": (FP32, "openvino", "bf16"),
+        "OpenVINO NNCF INT8, f32 elsewhere": (nncf_file, "openvino", "f32"),
+        "OpenVINO NNCF INT8, bf16 elsewhere": (nncf_file, "openvino", "bf16"),
     }
     options = session_options(args.threads)
     sessions = {
         name: ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         if backend == "onnxruntime"
-        else OpenVinoSession(path, args.threads)
-        for name, (path, backend) in cases.items()
+        else OpenVinoSession(path, args.threads, precision)
+        for name, (path, backend, precision) in cases.items()
     }
     frame = read_image(LMO / "test" / "000002" / "rgb" / "000102.png")
     feed = {"images": PoseEstimator(FP32, camera=np.eye(3)).preprocess(frame)[0]}
     medians = alternating_medians(sessions, feed, args.rounds)
     rows = []
-    for name, (path, backend) in cases.items():
+    for name, (path, backend, precision) in cases.items():
         row = {"case": name, "network_ms": medians[name]}
-        row |= score_val_blocks(path, args.threads, backend=backend)
+        row |= score_val_blocks(path, args.threads, backend=backend, precision=precision or "f32")
         rows.append(row)
         print(row, flush=True)
     lines = [
         "# OpenVINO's INT8 (NNCF) on the shipped nano",
         "",
         f"`python benchmarks/openvino_int8.py --threads {args.threads} --rounds "
-        f"{args.rounds} --preset {args.preset}` (NNCF, heads in fp32, calibrated on the 50 "
-        "train_blocks frames). Accuracy on LM-O val_blocks (means over the 8 objects, "
-        "%; the shipped file's val_blocks figures are inflated, see models/README.md, so "
-        "read the differences); network ms on one real 640x480 frame.",
+        f"{args.rounds} --preset {args.preset} --name {args.name}` (NNCF, heads in fp32, "
+        "calibrated on the 50 train_blocks frames). Accuracy on LM-O val_blocks (means over "
+        "the 8 objects, %; the shipped file's val_blocks figures are inflated, see "
+        "models/README.md, so read the differences); network ms on one real 640x480 frame.",
+        "",
+        f"CPU: {machine['cpu']}, {machine['cores']} cores, instruction sets "
+        f"{', '.join(machine['isa']) or 'none of note'}; onnxruntime {machine['onnxruntime']}, "
+        f"{machine['date']}.",
         "",
         "| case | network ms | recall | 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg |",
         "|---|---:|---:|---:|---:|---:|",
@@ -119,8 +132,9 @@ def main() -> None:
         f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} |"
         for r in rows
     ]
-    record = {"threads": args.threads, "rounds": args.rounds, "preset": args.preset, "rows": rows}
-    write_results("openvino_int8", record, lines)
+    record = {"threads": args.threads, "rounds": args.rounds, "preset": args.preset,
+              "machine": machine, "rows": rows}  # fmt: skip
+    write_results(args.name, record, lines)
 
 
 if __name__ == "__main__":

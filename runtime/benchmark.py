@@ -10,6 +10,7 @@ machine does at that moment (absolute times drift on shared machines).
 from __future__ import annotations
 
 import datetime
+import itertools
 import os
 import platform
 import time
@@ -200,6 +201,7 @@ def _pipeline_settings(estimator: PoseEstimator, images: list[np.ndarray]) -> di
     return {
         "mode": "pipeline",
         "backend": estimator.backend,
+        "precision": estimator.precision,
         "threads": estimator.threads,
         "input_size": list(estimator.spec.input_size),
         "images": len(images),
@@ -319,17 +321,27 @@ def peak_gflops(threads: int | None = None, int8: bool = False, runs: int = 20) 
     return gflops / float(np.median(seconds))
 
 
+#: The CPU instruction sets that decide INT8 and bf16 speed (and INT8 arithmetic: AVX2's
+#: u8 x s8 multiply-add saturates, VNNI's does not), as /proc/cpuinfo names them.
+NOTABLE_ISA = ("avx2", "avx512f", "avx512_vnni", "avx_vnni", "avx512_bf16", "amx_bf16", "amx_int8")
+
+
 def machine_info() -> dict:
-    """CPU model, core count, load, library versions and the date, for result headers."""
-    cpu = platform.processor() or platform.machine()
+    """CPU model, its notable instruction sets (``NOTABLE_ISA``; empty where
+    /proc/cpuinfo is not readable), core count, load, library versions and the date, for
+    result headers."""
+    cpu, flags = platform.processor() or platform.machine(), set()
     try:
         with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
-    except (OSError, StopIteration):
+            fields = dict(line.split(":", 1) for line in itertools.takewhile(str.strip, f))
+        fields = {key.strip(): value.strip() for key, value in fields.items()}
+        cpu, flags = fields.get("model name", cpu), set(fields.get("flags", "").split())
+    except (OSError, ValueError):
         pass
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
     return {
         "cpu": cpu,
+        "isa": [name for name in NOTABLE_ISA if name in flags],
         "cores": os.cpu_count(),
         "load_average_1_5_15": None if load is None else [round(v, 2) for v in load],
         "python": platform.python_version(),

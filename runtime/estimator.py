@@ -18,7 +18,7 @@ from .errors import CameraError, ModelFormatError, OptionError, first_line
 from .image import to_bgr8
 from .letterbox import Letterbox, input_tensor
 from .model import load_model
-from .openvino_backend import OpenVinoSession
+from .openvino_backend import DEFAULT_PRECISION, OpenVinoSession
 from .pnp import PnPSolver
 from .postprocess import PostProcessor, Timings
 from .region import RegionRefiner
@@ -88,7 +88,7 @@ class PoseEstimator:
         tta: bool = False,
         max_per_class: int | None = None,
         backend: str = "onnxruntime",
-        precision: str = "f32",
+        precision: str = DEFAULT_PRECISION,
         pose: str | None = None,
     ) -> None:
         if refine not in REFINE_MODES:
@@ -118,6 +118,12 @@ class PoseEstimator:
         models = load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters)
         control_points = dict(zip(self.spec.obj_ids, self.spec.keypoints_3d, strict=True))
         return RegionRefiner(models, control_points=control_points)
+
+    @property
+    def precision(self) -> str | None:
+        """The precision OpenVINO runs the network in (``f32``, ``bf16``); None with
+        onnxruntime, which runs the graph as it is."""
+        return self.session.precision if isinstance(self.session, OpenVinoSession) else None
 
     @property
     def threads(self) -> int:

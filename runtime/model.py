@@ -10,7 +10,7 @@ import onnxruntime as ort
 from . import checks
 from .contract import INPUT_NAME, OUTPUT_NAME, ModelSpec
 from .errors import ModelFormatError, OptionError, first_line
-from .openvino_backend import OpenVinoSession
+from .openvino_backend import DEFAULT_PRECISION, OpenVinoSession
 
 MAX_THREADS = 1024  # inference threads
 #: Inference engines a model can run on (openvino: optional extra).
@@ -34,7 +34,7 @@ def load_model(
     path: str | Path,
     threads: int | None = None,
     backend: str = "onnxruntime",
-    precision: str = "f32",
+    precision: str = DEFAULT_PRECISION,
 ) -> tuple[ort.InferenceSession | OpenVinoSession, ModelSpec]:
     """Open a model; raise ModelFormatError with one clear line if it is not a bislim6d model.
 

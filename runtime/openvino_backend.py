@@ -16,9 +16,13 @@ import numpy as np
 
 from .errors import ModelFormatError, OptionError, first_line
 
-#: Inference precision hints: f32 everywhere; bf16 where the CPU has bf16 units (AMX,
-#: AVX512-BF16), otherwise OpenVINO runs f32 anyway.
-OPENVINO_PRECISIONS = ("f32", "bf16")
+#: Inference precision hints: ``auto`` leaves the choice to OpenVINO (bf16 where the CPU
+#: has AMX, f32 on AVX2 CPUs); f32 everywhere; bf16 where the CPU has bf16 units (AMX,
+#: AVX512-BF16), otherwise OpenVINO runs f32 anyway. On a 2-core Xeon with AMX, bf16 ran
+#: the shipped nano 1.6x faster than f32 and scored 42.5 against 42.7% ADD(-S) on LM-O
+#: val_blocks (benchmarks/results/backends.md), so ``auto`` is the default.
+OPENVINO_PRECISIONS = ("auto", "f32", "bf16")
+DEFAULT_PRECISION = "auto"
 INSTALL_HINT = 'the openvino backend needs OpenVINO: pip install "bislim6d[openvino]"'
 
 
@@ -55,33 +59,34 @@ class OpenVinoSession:
     Args:
         path: the ONNX model.
         threads: inference threads.
-        precision: one of ``OPENVINO_PRECISIONS``.
+        precision: one of ``OPENVINO_PRECISIONS``; the ``precision`` attribute holds the
+            one the compiled model runs (``auto`` resolved: ``f32`` or ``bf16``).
 
     Raises:
         OptionError: OpenVINO is not installed, or an unknown precision.
         ModelFormatError: OpenVINO cannot read or compile the file.
     """
 
-    def __init__(self, path: str | Path, threads: int, precision: str = "f32") -> None:
+    def __init__(self, path: str | Path, threads: int, precision: str = DEFAULT_PRECISION) -> None:
         if precision not in OPENVINO_PRECISIONS:
             raise OptionError(
                 f"unknown OpenVINO precision {precision!r}; choose from {OPENVINO_PRECISIONS}"
             )
         ov = _openvino()
-        self.path, self.precision = Path(path), precision
+        self.path = Path(path)
         core = ov.Core()
         try:
             model = core.read_model(str(path))
-            config = {
-                "INFERENCE_NUM_THREADS": threads,
-                "INFERENCE_PRECISION_HINT": precision,
-                "PERFORMANCE_HINT": "LATENCY",
-            }
+            config = {"INFERENCE_NUM_THREADS": threads, "PERFORMANCE_HINT": "LATENCY"}
+            if precision != "auto":
+                config["INFERENCE_PRECISION_HINT"] = precision
             self.compiled = core.compile_model(model, "CPU", config)
         except Exception as exc:  # OpenVINO raises RuntimeError and others
             raise ModelFormatError(
                 f"{path}: OpenVINO cannot load this model ({first_line(exc)})"
             ) from None
+        # what the compiled model runs: OpenVINO's type name, "f32" or "bf16"
+        self.precision = self.compiled.get_property("INFERENCE_PRECISION_HINT").get_type_name()
         self.metadata = _metadata(model)
         self._inputs = [_port(p, ov) for p in model.inputs]
         self._outputs = [_port(p, ov) for p in model.outputs]

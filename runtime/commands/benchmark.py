@@ -134,7 +134,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
                 results[backend] = benchmark_estimator(
                     estimator, images, warmup, runs, gflops, peak_value
                 )
-        _report(results, precision, as_json)
+        _report(results, as_json)
         return
     if as_json:
         click.echo(json.dumps({**result.to_json(), "machine": machine_info()}, indent=1))
@@ -142,18 +142,17 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
         click.echo(result.table())
 
 
-def _report(results: dict, precision: str, as_json: bool) -> None:
-    """One table per backend (a heading line when there are several), or one JSON."""
+def _report(results: dict, as_json: bool) -> None:
+    """One table per backend (a heading line when there are several, with the precision
+    OpenVINO ran), or one JSON."""
     if as_json:
-        runs = {
-            backend: {**r.to_json(), "backend": backend, "precision": precision}
-            for backend, r in results.items()
-        }
+        runs = {backend: {**r.to_json(), "backend": backend} for backend, r in results.items()}
         body = next(iter(runs.values())) if len(runs) == 1 else {"backends": runs}
         click.echo(json.dumps({**body, "machine": machine_info()}, indent=1))
         return
     for backend, result in results.items():
         if len(results) > 1:
-            shown = f"{backend} ({precision})" if backend == "openvino" else backend
+            precision = result.settings["precision"]
+            shown = f"{backend} ({precision})" if precision else backend
             click.echo(f"backend: {shown}")
         click.echo(result.table())

@@ -13,7 +13,7 @@ from ..contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS
 from ..errors import OptionError
 from ..estimator import TTA_SHIFTS
 from ..model import BACKENDS, MAX_THREADS
-from ..openvino_backend import OPENVINO_PRECISIONS
+from ..openvino_backend import DEFAULT_PRECISION, OPENVINO_PRECISIONS
 from ..pnp import PNP_METHODS
 from ..postprocess import DEFAULT_DIRECT_POSE, POSE_MODES
 
@@ -38,8 +38,10 @@ POSE_OPTION = click.option(
     "channels].",
 )  # fmt: skip
 PRECISION_OPTION = click.option(
-    "--precision", type=click.Choice(OPENVINO_PRECISIONS), default="f32", show_default=True,
-    help="OpenVINO's inference precision (bf16 pays only on CPUs with bf16 units, e.g. AMX).",
+    "--precision", type=click.Choice(OPENVINO_PRECISIONS), default=DEFAULT_PRECISION,
+    show_default=True,
+    help="OpenVINO's inference precision; auto: OpenVINO's choice for this CPU (bf16 on "
+    "CPUs with AMX, f32 on others); onnxruntime ignores it.",
 )  # fmt: skip
 REFINE_OPTION = click.option(
     "--refine", type=click.Choice(["lm", "region"]), default=None,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from bislim6d.runtime.benchmark import machine_info, peak_gflops, summarize
+from bislim6d.runtime.benchmark import NOTABLE_ISA, machine_info, peak_gflops, summarize
 from bislim6d.runtime.cli import cli
 from bislim6d.runtime.letterbox import Letterbox, input_tensor
 
@@ -71,6 +71,7 @@ def test_cli_reports_compute_against_the_peak(tmp_path):
 def test_machine_info_names_cpu_and_versions():
     info = machine_info()
     assert info["cpu"] and info["cores"] >= 1 and info["date"].startswith("20")
+    assert set(info["isa"]) <= set(NOTABLE_ISA)
 
 
 def test_cli_with_tta_counts_every_pass_of_the_network(tmp_path):

@@ -73,9 +73,19 @@ def test_an_unknown_precision_is_refused(model) -> None:
         PoseEstimator(model, backend="openvino", precision="f8")
 
 
+def test_auto_precision_is_the_one_openvino_runs(model) -> None:
+    pytest.importorskip("openvino")
+    session, _ = load_model(model, threads=1, backend="openvino")  # precision "auto"
+    assert session.precision in ("f32", "bf16")
+    assert load_model(model, threads=1, backend="openvino", precision="f32")[0].precision == "f32"
+
+
 def test_both_backends_decode_the_same_detections_on_the_example_frames() -> None:
     pytest.importorskip("openvino")
-    estimators = [PoseEstimator(SHIPPED, threads=2, backend=b) for b in ("onnxruntime", "openvino")]
+    estimators = [
+        PoseEstimator(SHIPPED, threads=2, backend=backend, precision="f32")
+        for backend in ("onnxruntime", "openvino")
+    ]
     frames = read_scene(EXAMPLES)
     found = 0
     for frame in frames:
