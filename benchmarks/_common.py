@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bislim6d.runtime.benchmark import machine_info
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.evaluation import evaluate, read_targets
@@ -20,6 +21,14 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("BISLIM6D_SHARED", REPO / ".." / "shared")).resolve()
 RESULTS = REPO / "benchmarks" / "results"
 LMO = SHARED / "data" / "lmo"
+
+
+def cpu_label() -> str:
+    """This CPU's model and its most capable notable instruction set, e.g. ``Intel(R)
+    Xeon(R) Processor (amx_int8)``: the key that keeps results of different CPUs apart
+    (INT8 arithmetic and all timings depend on it)."""
+    machine = machine_info()
+    return f"{machine['cpu']} ({machine['isa'][-1] if machine['isa'] else 'no AVX2'})"
 
 
 def write_results(name: str, data: dict, markdown_lines: list[str], out: Path = RESULTS) -> None:

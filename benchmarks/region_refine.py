@@ -33,7 +33,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from _common import REPO, RESULTS, val_blocks_scores, write_results
+from _common import REPO, RESULTS, cpu_label, val_blocks_scores, write_results
 from pose_modes import timing_images
 
 from bislim6d.runtime.bop import BopDataset
@@ -43,6 +43,8 @@ from bislim6d.runtime.image import read_image
 from bislim6d.runtime.region import RegionSettings
 from bislim6d.runtime.tracking import FOLLOW_SETTINGS, Tracker
 
+#: The CPU of rows written before rows named theirs.
+EARLIER_CPU = "not recorded (runs before 2026-12-18 17:00 UTC)"
 #: What ``settings_label`` lists.
 SETTINGS_HEADER = "steps px; keypoint weight; histogram prior; retaken before step"
 
@@ -80,7 +82,8 @@ def cost(model: Path, threads: int, runs: int, settings: RegionSettings) -> dict
 def sequence_scores(
     model: Path, root: Path, threads: int, detect_every: int, settings: RegionSettings
 ) -> list[dict]:
-    """ADD(-S), 2D and FPS on every sequence of ``root``: detect, detect + refine, track."""
+    """ADD(-S), 2D and FPS on every sequence of ``root``: detect, detect + refine, track.
+    No warm-up: the FPS holds each estimator's first, slower inferences."""
     dataset = BopDataset(root)
     rows = []
     for mode in ("detect", "detect + refine", f"track, detect every {detect_every}"):
@@ -131,7 +134,7 @@ def main() -> None:
     settings = replace(RegionSettings(), **chosen)
     # JSON-like keys (lists, not tuples), so that they compare with rows read back
     recorded = {k: list(v) if isinstance(v, tuple) else v for k, v in chosen.items()}
-    keys = [{"model": name, **recorded} for name in names]
+    keys = [{"model": name, "cpu": cpu_label(), **recorded} for name in names]
     rows, sequence_rows = earlier_rows(keys) if args.append else ([], [])
     for model, key in zip(args.models, keys, strict=True):
         for refine in (None, "region"):
@@ -161,9 +164,10 @@ def histogram_settings(row: dict) -> tuple[float, list[int]]:
 
 
 def row_key(row: dict) -> tuple:
-    """(model, scales, keypoint weight, prior count, refresh steps) of a row."""
+    """(model, CPU, scales, keypoint weight, prior count, refresh steps) of a row."""
     prior, refresh = histogram_settings(row)
-    return row["model"], row["scales"], row["keypoint_weight"], prior, refresh
+    cpu = row.get("cpu", EARLIER_CPU)
+    return row["model"], cpu, row["scales"], row["keypoint_weight"], prior, refresh
 
 
 def earlier_rows(keys: list[dict]) -> tuple[list[dict], list[dict]]:
@@ -243,16 +247,20 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         f"{steps(list(FOLLOW_SETTINGS.scales))}, no keypoints (the network did not run) and "
         f"histogram prior {FOLLOW_SETTINGS.histogram_prior:g} whatever the settings are.",
         "",
-        f"| model | refine ({SETTINGS_HEADER}) | recall | 2D proj 5 px | ADD(-S) 0.1 d "
+        "CPU: each row's; the INT8 file computes differently on CPUs with and without VNNI, "
+        "and every ms depends on the CPU.",
+        "",
+        f"| model | CPU | refine ({SETTINGS_HEADER}) | recall | 2D proj 5 px | ADD(-S) 0.1 d "
         "| 5cm5deg | median depth err % | median rot err deg | ms per frame "
         "| refine ms per object |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         ms = f"{r['ms_refined']:.1f} (plain {r['ms_plain']:.1f})" if "ms_refined" in r else ""
         per_object = f"{r['refine_ms_per_object']:.1f}" if "refine_ms_per_object" in r else ""
         lines.append(
-            f"| `{r['model']}` | {refine_label(r)} | {r['recall']:.1f} | {r['proj_5px']:.1f} | "
+            f"| `{r['model']}` | {r.get('cpu', EARLIER_CPU)} | {refine_label(r)} | "
+            f"{r['recall']:.1f} | {r['proj_5px']:.1f} | "
             f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | {r['median_depth_pct']:.1f} | "
             f"{r['median_rot_deg']:.1f} | {ms} | {per_object} |"
         )
@@ -267,13 +275,14 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
             "",
             *(f"- `{synth_command(root)}`" for root in args.sequence),
             "",
-            f"| sequence | model | mode | refine ({SETTINGS_HEADER}) | frames | recall "
+            f"| sequence | model | CPU | mode | refine ({SETTINGS_HEADER}) | frames | recall "
             "| 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg | FPS |",
-            "|---|---|---|---|---:|---:|---:|---:|---:|---:|",
+            "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|",
         ]
         for r in sequence_rows:
             lines.append(
-                f"| `{r.get('sequence', '/tmp/seq1')}` | `{r['model']}` | {r['mode']} | "
+                f"| `{r.get('sequence', '/tmp/seq1')}` | `{r['model']}` | "
+                f"{r.get('cpu', EARLIER_CPU)} | {r['mode']} | "
                 f"{settings_label(r)} | {r['frames']} | "
                 f"{r['recall']:.1f} | "
                 f"{r['proj_5px']:.1f} | {r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | "

@@ -5,7 +5,7 @@ model (``contours.py``) are projected into the image. Along each point's project
 outward normal a correspondence line is sampled; per-pixel foreground probabilities come
 from colour histograms (5 bits per channel, with a prior count in every bin) of the
 pixels along the lines just inside and just outside the projected outline, taken at the
-start and once more after three steps. Each line gives a distribution over
+start and again after the first and the third step. Each line gives a distribution over
 where the real contour crosses it (the product of smoothed step functions), and one
 Gauss-Newton step moves the pose so that the projected contour goes to the lines' mean
 crossings, each weighted by the inverse variance of its crossing and a Cauchy weight of
@@ -57,8 +57,14 @@ class RegionSettings:
     ``benchmarks/results/region_selection.md``): ADD(-S) from the shipped network's
     poses on train_blocks 55.6 -> 57.9%, from those poses perturbed 43.2 -> 45.7%; from
     the Lite0 model's 60.8 -> 62.9% and 45.5 -> 49.4%, and 30.8 -> 32.1% and 20.4 ->
-    27.6% on two rendered sequences. Prior counts of 0.3 and 1.0 and a retake before
-    step 2 or 4 instead scored within a point or two of these, either way.
+    27.6% on two rendered sequences (one retake, before step 3). Prior counts of 0.3
+    and 1.0 and a retake before step 2 or 4 instead scored within a point or two of
+    these, either way. Two retakes, before steps 1 and 3 (the default), scored higher on
+    five of the six sets (57.7, 46.4, 63.0, 50.9, 32.5, 31.1%: +1.0 on average) and were
+    first set aside for their cost (+0.5 ms per object); on a 2-core Xeon with AMX the
+    refinement costs 2.7-2.9 ms per object with them (2.3-2.4 without;
+    ``benchmarks/results/region_refine.md``), within the 3 ms budget, so they are the
+    default.
 
     Attributes:
         scales: px per line segment, one Gauss-Newton step each, coarse to fine; the
@@ -96,7 +102,7 @@ class RegionSettings:
     keypoint_weight: float = 0.1
     keypoint_robust: float = 4.0
     histogram_prior: float = 0.5
-    histogram_refresh: tuple[int, ...] = (3,)
+    histogram_refresh: tuple[int, ...] = (1, 3)
 
     def __post_init__(self) -> None:
         """OptionError naming the first setting out of its range."""
