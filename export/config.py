@@ -59,6 +59,7 @@ class ScheduleConfig:
     #: epoch from which the frozen blocks train too (None: frozen for the whole run)
     unfreeze_epoch: int | None = None
     #: mixed precision: auto (bf16 on CUDA and on CPUs with AMX), bf16, fp16 (CUDA), off
+    #: (quoted in YAML: 'off'; unquoted, YAML reads it as false)
     amp: str = "auto"
     #: under torchrun on GPUs: BatchNorm statistics over all processes' batches
     sync_bn: bool = False

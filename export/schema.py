@@ -99,6 +99,11 @@ def convert(value: object, hint: object, source: str, key: str) -> object:
     elif hint in _NAMES:
         if _is_a(value, hint):
             return float(value) if hint is float else value
+        if hint is str and isinstance(value, bool):
+            raise ConfigError(
+                f"{source}: {key}: expected a string, got {value!r}: YAML reads off, on, yes "
+                "and no as booleans; quote the word (e.g. 'off')"
+            )
     else:
         return value  # a type this schema does not check
     raise ConfigError(f"{source}: {key}: expected {describe(hint)}, got {value!r}")

@@ -74,6 +74,7 @@ def test_a_checkpoint_config_round_trips(config_file: Path) -> None:
         ("schedule.device=gpu", "auto, cpu, cuda or cuda:N"),
         ("crop_size=[96, 64]", "crop_size [96, 64] is larger than input_size [64, 96]"),
         ("schedule.amp=fp32", "auto, bf16, fp16 or off"),
+        ("schedule.amp=off", "YAML reads off, on, yes and no as booleans; quote the word"),
     ],
 )
 def test_bad_values_are_refused_with_the_key(config_file: Path, override: str, message: str):

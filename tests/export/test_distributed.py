@@ -69,6 +69,7 @@ def cube_config(tmp_path_factory) -> TrainConfig:
     )
     overrides = ["schedule.epochs=2", "schedule.epoch_size=12", "schedule.batch_size=2"]
     overrides += ["schedule.workers=0", "schedule.threads=1", "schedule.lr=0.001"]
+    overrides += ["schedule.amp='off'"]  # exact sums: no bf16 autocast on CPUs with AMX
     return load_config(path, overrides)
 
 

@@ -64,6 +64,9 @@ def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_
         "schedule.threads=1",
         "schedule.ema_decay=0.9",
         "schedule.final_lr_fraction=0.02",
+        # fp32 on every CPU (amp auto would take bf16 on CPUs with AMX): the bounds below
+        # were measured in fp32; with bf16 one view's depth was 20% off (Xeon with AMX)
+        "schedule.amp='off'",
     )
     args = [str(_config(root, tmp_path)), "--out", str(tmp_path / "run"), "--no-val"]
     result = CliRunner().invoke(train, args + [a for o in overrides for a in ("--set", o)])
@@ -87,11 +90,14 @@ def test_a_tiny_model_overfits_and_its_export_recovers_the_poses(cube_root, tmp_
     # tens of pixels and degrees. After 600 steps the tiny model sits at 2-5 px (a 65 px
     # cube: up to ~7 degrees), and where in that range depends on float rounding (1 ulp of
     # input scaling moved the mean from under 2 px to 2.9 px), so the bounds leave room.
+    # PnP's depth from keypoints a few px off on a 65 px cube can be 10-15% off: 12% for
+    # one view on a Xeon with AVX-512, where the same seed trains to other weights than on
+    # AVX2; a broken pipeline is off by far more.
     assert np.mean(errors_px) < 5.0, errors_px  # the 2D projection criterion, on average
     for d, (R, t) in zip(best, poses, strict=True):
         assert d.pose_ok
         assert rotation_error_deg(d.R, R) < 15
-        assert np.linalg.norm(d.t - t) < 0.1 * np.linalg.norm(t)
+        assert np.linalg.norm(d.t - t) < 0.2 * np.linalg.norm(t)
     direct = PoseEstimator(tmp_path / "run" / "cube.onnx", camera=K, conf=0.3, pose="direct")
     for i, (R, t) in enumerate(poses):
         d = direct(read_image(root / "train" / "000000" / "rgb" / f"{i:06d}.png"))[0]
@@ -202,7 +208,10 @@ def test_cropped_training_samples_are_windows_of_the_whole_input(cube_root, tmp_
         x, y = np.round(offset).astype(int)
         inside = window_keypoints[0, 0]
         assert 0 <= inside[0] < 64 and 0 <= inside[1] < 96, "the window holds the object"
-        assert torch.equal(window, image[:, y : y + 96, x : x + 64])
+        # the same pixels, up to one grey level: OpenCV's warp can round a pixel
+        # differently when its output starts elsewhere (seen with AVX-512, 83 of 18432)
+        crop = image[:, y : y + 96, x : x + 64]
+        assert torch.allclose(window, crop, rtol=0, atol=1.01 / 255)
         assert np.array_equal(direct, window_direct), "a window keeps the direct pose"
 
 
