@@ -28,7 +28,7 @@ def cpu_label() -> str:
     Xeon(R) Processor (amx_int8)``: the key that keeps results of different CPUs apart
     (INT8 arithmetic and all timings depend on it)."""
     machine = machine_info()
-    return f"{machine['cpu']} ({machine['isa'][-1] if machine['isa'] else 'no AVX2'})"
+    return f"{machine['cpu']} ({machine['isa'][-1] if machine['isa'] else 'no notable ISA read'})"
 
 
 def write_results(name: str, data: dict, markdown_lines: list[str], out: Path = RESULTS) -> None:

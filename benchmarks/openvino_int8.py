@@ -87,9 +87,9 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="bislim6d_nncf_"))
     calibration = calibration_folder(work, "train_blocks.txt")
     nncf_file = nncf_quantize(FP32, work / "bislim6d_lmo_n_nncf.xml", calibration, args.preset)
-    cases = {  # name: (file, backend, OpenVINO precision of what stays in float)
-        "onnxruntime fp32": (FP32, "onnxruntime", None),
-        "onnxruntime INT8 (shipped file)": (ORT_INT8, "onnxruntime", None),
+    cases = {  # name: (file, backend, OpenVINO's precision for what stays in float)
+        "onnxruntime fp32": (FP32, "onnxruntime", "f32"),  # onnxruntime ignores it
+        "onnxruntime INT8 (shipped file)": (ORT_INT8, "onnxruntime", "f32"),
         "OpenVINO f32": (FP32, "openvino", "f32"),
         "OpenVINO bf16": (FP32, "openvino", "bf16"),
         "OpenVINO NNCF INT8, f32 elsewhere": (nncf_file, "openvino", "f32"),
@@ -108,7 +108,7 @@ def main() -> None:
     rows = []
     for name, (path, backend, precision) in cases.items():
         row = {"case": name, "network_ms": medians[name]}
-        row |= score_val_blocks(path, args.threads, backend=backend, precision=precision or "f32")
+        row |= score_val_blocks(path, args.threads, backend=backend, precision=precision)
         rows.append(row)
         print(row, flush=True)
     lines = [

@@ -163,11 +163,15 @@ def histogram_settings(row: dict) -> tuple[float, list[int]]:
     return row.get("histogram_prior", 0.0), row.get("histogram_refresh", [])
 
 
+def row_cpu(row: dict) -> str:
+    """The CPU a row ran on (``EARLIER_CPU`` for rows written before rows named it)."""
+    return row.get("cpu", EARLIER_CPU)
+
+
 def row_key(row: dict) -> tuple:
     """(model, CPU, scales, keypoint weight, prior count, refresh steps) of a row."""
     prior, refresh = histogram_settings(row)
-    cpu = row.get("cpu", EARLIER_CPU)
-    return row["model"], cpu, row["scales"], row["keypoint_weight"], prior, refresh
+    return row["model"], row_cpu(row), row["scales"], row["keypoint_weight"], prior, refresh
 
 
 def earlier_rows(keys: list[dict]) -> tuple[list[dict], list[dict]]:
@@ -259,7 +263,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         ms = f"{r['ms_refined']:.1f} (plain {r['ms_plain']:.1f})" if "ms_refined" in r else ""
         per_object = f"{r['refine_ms_per_object']:.1f}" if "refine_ms_per_object" in r else ""
         lines.append(
-            f"| `{r['model']}` | {r.get('cpu', EARLIER_CPU)} | {refine_label(r)} | "
+            f"| `{r['model']}` | {row_cpu(r)} | {refine_label(r)} | "
             f"{r['recall']:.1f} | {r['proj_5px']:.1f} | "
             f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | {r['median_depth_pct']:.1f} | "
             f"{r['median_rot_deg']:.1f} | {ms} | {per_object} |"
@@ -282,7 +286,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         for r in sequence_rows:
             lines.append(
                 f"| `{r.get('sequence', '/tmp/seq1')}` | `{r['model']}` | "
-                f"{r.get('cpu', EARLIER_CPU)} | {r['mode']} | "
+                f"{row_cpu(r)} | {r['mode']} | "
                 f"{settings_label(r)} | {r['frames']} | "
                 f"{r['recall']:.1f} | "
                 f"{r['proj_5px']:.1f} | {r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | "
