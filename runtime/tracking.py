@@ -45,7 +45,12 @@ from .region import RegionRefiner, RegionSettings
 #: the network's. No histogram prior count: with one (0.5), tracking the Lite0 model's
 #: detections scored 23.8 instead of 25.8% on the seed-0 sequence and 54.0 instead of
 #: 53.7% on the seed-2 one (detection frames refined with the defaults either way).
-FOLLOW_SETTINGS = RegionSettings(scales=(1.0, 1.0), keypoint_weight=0.0, histogram_prior=0.0)
+#: The histograms are retaken before the second step, as the detections' default
+#: (retakes before steps 1 and 3) implies for two steps; that came with that default and
+#: was not chosen for following on its own (seed-4 tracking with it: region_refine.md).
+FOLLOW_SETTINGS = RegionSettings(
+    scales=(1.0, 1.0), keypoint_weight=0.0, histogram_prior=0.0, histogram_refresh=(1,)
+)
 
 
 class Tracker:
