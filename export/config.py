@@ -23,6 +23,9 @@ from .loss import LossConfig
 from .nn.model import NetworkConfig
 from .schema import ConfigError, build, join
 
+#: the layouts ``schedule.memory_format`` may name
+MEMORY_FORMATS = ("channels_last", "contiguous")
+
 
 @dataclass
 class DataConfig:
@@ -61,6 +64,9 @@ class ScheduleConfig:
     #: mixed precision: auto (bf16 on CUDA and on CPUs with AMX), bf16, fp16 (CUDA), off
     #: (quoted in YAML: 'off'; unquoted, YAML reads it as false)
     amp: str = "auto"
+    #: memory layout of the network's activations and weights while training:
+    #: channels_last (NHWC; oneDNN's and cuDNN's fast layout) or contiguous (NCHW)
+    memory_format: str = "channels_last"
     #: under torchrun on GPUs: BatchNorm statistics over all processes' batches
     sync_bn: bool = False
 
@@ -222,6 +228,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "schedule.freeze_blocks": (lambda v: v >= -1, ">= -1 (-1: the whole backbone)"),
     "schedule.unfreeze_epoch": (_is_epoch_or_none, "null or >= 0"),
     "schedule.amp": (lambda v: v in ("auto", "bf16", "fp16", "off"), "auto, bf16, fp16 or off"),
+    "schedule.memory_format": (lambda v: v in MEMORY_FORMATS, " or ".join(MEMORY_FORMATS)),
 }
 
 

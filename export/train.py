@@ -116,6 +116,11 @@ def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
     return torch.bfloat16 if cpu_has_amx() else None
 
 
+def torch_memory_format(name: str) -> torch.memory_format:
+    """The torch layout of ``schedule.memory_format`` (channels_last or contiguous)."""
+    return torch.channels_last if name == "channels_last" else torch.contiguous_format
+
+
 def _device(name: str, cluster: Cluster) -> torch.device:
     """The training device; each process of a multi-GPU run takes GPU ``local_rank``."""
     if name == "auto":
@@ -216,7 +221,10 @@ class Trainer:
         if s.sync_bn and self.cluster.distributed and self.device.type != "cuda":
             raise ValueError("schedule.sync_bn needs CUDA (torch's SyncBatchNorm runs on GPUs)")
         start_process_group(self.cluster, self.device)
-        self.model = PoseNet(config.network_config()).to(self.device)
+        self.memory_format = torch_memory_format(s.memory_format)
+        self.model = PoseNet(config.network_config()).to(
+            self.device, memory_format=self.memory_format
+        )
         self.dataset = training_dataset(config)
         self.grid = predictor_grid(
             config.train_size, self.model.strides, self.model.head.num_anchors, config.anchors
@@ -324,7 +332,8 @@ class Trainer:
         with torch.autocast(
             self.device.type, self.amp_dtype or torch.float32, enabled=self.amp_dtype is not None
         ):
-            raw, magic = network(images.to(self.device, non_blocking=True), auxiliary=True)
+            inputs = images.to(self.device, non_blocking=True, memory_format=self.memory_format)
+            raw, magic = network(inputs, auxiliary=True)
         total, terms = self.loss(raw.float(), targets, self.epoch)
         if self.model.magic_cube is not None:
             total = total + self.config.loss.l_magic * magic.float()

@@ -145,6 +145,39 @@ def test_resume_continues_exactly_like_an_uninterrupted_run(cube_root, tmp_path)
     assert resumed[1]["loss"] == pytest.approx(straight[1]["loss"], rel=1e-6)
 
 
+def test_the_memory_layout_changes_the_speed_not_the_training(cube_root, tmp_path) -> None:
+    root, _ = cube_root
+    overrides = ("schedule.epochs=1", "schedule.epoch_size=4", "schedule.batch_size=2")
+    overrides += ("schedule.workers=0", "schedule.threads=1", "schedule.amp='off'")
+    # SGD: the step follows the gradient; AdamW's first steps normalise it, which blows a
+    # rounding difference in a near-zero gradient up to a whole learning rate.
+    overrides += ("schedule.optimizer=sgd",)
+    runs = {}
+    for layout in ("channels_last", "contiguous"):
+        config = load_config(
+            _config(root, tmp_path), (*overrides, f"schedule.memory_format={layout}")
+        )
+        trainer = Trainer(config, tmp_path / layout)
+        history = trainer.run()
+        conv = next(m for m in trainer.model.modules() if isinstance(m, torch.nn.Conv2d))
+        nhwc = conv.weight.is_contiguous(memory_format=torch.channels_last)
+        runs[layout] = history[0]["loss"], trainer.model.state_dict(), nhwc
+    nhwc_loss, nhwc_weights, nhwc_is_nhwc = runs["channels_last"]
+    nchw_loss, nchw_weights, nchw_is_nhwc = runs["contiguous"]
+    assert (nhwc_is_nhwc, nchw_is_nhwc) == (True, False)
+    assert nhwc_loss == pytest.approx(nchw_loss, rel=1e-5)
+    for name, weight in nchw_weights.items():
+        if weight.is_floating_point():
+            change = torch.linalg.vector_norm(nhwc_weights[name] - weight)
+            assert change <= 1e-3 * torch.linalg.vector_norm(weight) + 1e-5, name
+
+
+def test_an_unknown_memory_layout_is_a_config_error(cube_root, tmp_path) -> None:
+    root, _ = cube_root
+    with pytest.raises(ValueError, match="schedule.memory_format.*channels_last or contiguous"):
+        load_config(_config(root, tmp_path), ("schedule.memory_format=nhwc",))
+
+
 def test_export_at_another_input_size_runs_at_that_size(cube_root, tmp_path) -> None:
     root, _ = cube_root
     overrides = ("schedule.epochs=1", "schedule.epoch_size=2", "schedule.batch_size=2")
