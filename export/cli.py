@@ -240,6 +240,14 @@ def _parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
     show_default=True,
     help="Calibration images to use.",
 )
+@click.option(
+    "--calib-method",
+    type=click.Choice(["minmax", "percentile", "entropy"]),
+    default="minmax",
+    show_default=True,
+    help="How INT8 activation ranges are chosen: the whole range seen, its central 99.999%, "
+    "or onnxruntime's entropy threshold.",
+)
 @click.option("--raw-weights", is_flag=True, help="Export the raw weights instead of the EMA.")
 @click.option(
     "--input-size",
@@ -253,6 +261,7 @@ def export(
     int8: bool,
     calib: str | None,
     calib_count: int,
+    calib_method: str,
     raw_weights: bool,
     input_size: tuple[int, int] | None,
     force: bool,
@@ -319,7 +328,9 @@ def export(
             from .quantize import quantize_int8
 
             bar.set_postfix_str(stages[2])
-            record = _write(quantize_int8, fp32, int8_path, Path(calib), calib_count)
+            record = _write(
+                quantize_int8, fp32, int8_path, Path(calib), calib_count, None, calib_method
+            )
             int8_report = compare_outputs(run_onnx(fp32, images), run_onnx(int8_path, images), spec)
             bar.update()
             kept = len(record["fp32_convs"])

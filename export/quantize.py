@@ -12,6 +12,10 @@ with onnxruntime 1.32 on an AVX-512 VNNI Xeon (``benchmarks/speed.py``):
   alone they gain little, but keeping them fp32 adds a Q/DQ pair around each.
 * Left in fp32: the heads' 1x1 convs and everything after them (the keypoint tail, where
   8-bit steps would cost sub-pixel accuracy). The kept node names go into the metadata.
+* Calibration: MinMax by default (each activation's range over the calibration images);
+  percentile (the central 99.999%) and entropy (onnxruntime's KL-divergence threshold)
+  clip rare large activations for finer steps elsewhere
+  (``benchmarks/int8_calibration.py`` scores them against each other).
 """
 
 from __future__ import annotations
@@ -38,6 +42,13 @@ from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 
 from .onnx_export import write_onnx
+
+#: ``--calib-method`` name -> (onnxruntime calibrator, its extra options, metadata label)
+CALIBRATION_METHODS: dict[str, tuple[CalibrationMethod, dict, str]] = {
+    "minmax": (CalibrationMethod.MinMax, {}, "MinMax"),
+    "percentile": (CalibrationMethod.Percentile, {"CalibPercentile": 99.999}, "Percentile 99.999"),
+    "entropy": (CalibrationMethod.Entropy, {}, "Entropy"),
+}
 
 
 class _ImageReader(CalibrationDataReader):
@@ -84,12 +95,19 @@ def quantize_int8(
     calib_folder: Path,
     limit: int = 64,
     op_types: list[str] | None = None,
+    method: str = "minmax",
 ) -> dict:
     """Write an INT8 QDQ version of a bislim6d fp32 model; returns what was quantized.
 
     ``op_types``: the operator types to quantise (None: every type onnxruntime can; the
-    others stay fp32). A progress bar (on a terminal) counts the calibration images.
+    others stay fp32). ``method``: a key of CALIBRATION_METHODS. A progress bar (on a
+    terminal) counts the calibration images.
     """
+    if method not in CALIBRATION_METHODS:
+        raise ValueError(
+            f"unknown calibration method {method!r} ({', '.join(CALIBRATION_METHODS)})"
+        )
+    calibrator, calibrator_options, method_label = CALIBRATION_METHODS[method]
     estimator = PoseEstimator(fp32_path, camera=np.eye(3))
     spec: ModelSpec = estimator.spec
     paths = calibration_images(calib_folder, limit)
@@ -101,22 +119,32 @@ def quantize_int8(
         model = onnx.load(str(prepared))
         excluded = excluded_nodes(model)
         quantized = Path(tmp) / "int8.onnx"
-        quantize_static(
-            str(prepared),
-            str(quantized),
-            _ImageReader(tensors),
-            quant_format=QuantFormat.QDQ,
-            activation_type=QuantType.QUInt8,
-            weight_type=QuantType.QInt8,
-            per_channel=True,
-            nodes_to_exclude=excluded,
-            calibrate_method=CalibrationMethod.MinMax,
-            op_types_to_quantize=op_types,
-        )
+        try:
+            quantize_static(
+                str(prepared),
+                str(quantized),
+                _ImageReader(tensors),
+                quant_format=QuantFormat.QDQ,
+                activation_type=QuantType.QUInt8,
+                weight_type=QuantType.QInt8,
+                per_channel=True,
+                nodes_to_exclude=excluded,
+                calibrate_method=calibrator,
+                op_types_to_quantize=op_types,
+                extra_options=calibrator_options,
+            )
+        except ValueError as exc:
+            if "bins" not in str(exc):
+                raise
+            raise ValueError(
+                f"{fp32_path}: {method} calibration needs every activation to vary over the "
+                f"calibration images, and one is constant (onnxruntime: {exc}); use minmax"
+            ) from None
         proto = onnx.load(str(quantized))
     convs = {n.name for n in model.graph.node if n.op_type == "Conv"}
     record = {
-        "format": "QDQ U8S8 (uint8 activations, int8 per-channel weights), MinMax calibration",
+        "format": "QDQ U8S8 (uint8 activations, int8 per-channel weights), "
+        f"{method_label} calibration",
         "calibration_images": len(paths),
         "quantized_convs": len(convs) - len(convs.intersection(excluded)),
         "fp32_convs": [name for name in excluded if name in convs],

@@ -5,11 +5,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import onnx
+import pytest
 import torch
+from onnx import numpy_helper
 
+from bislim6d.export.cli import export
 from bislim6d.export.nn.model import NetworkConfig, PoseNet
 from bislim6d.export.onnx_export import compare_outputs, export_onnx, run_onnx
-from bislim6d.export.quantize import quantize_int8
+from bislim6d.export.quantize import CALIBRATION_METHODS, quantize_int8
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.estimator import PoseEstimator
 
@@ -55,3 +58,74 @@ def test_int8_keeps_head_fp32_and_runs(tmp_path):
     images = rng.random((2, 3, 64, 64), dtype=np.float32)
     report = compare_outputs(run_onnx(fp32, images), run_onnx(int8, images), spec)
     assert np.isfinite(report["max_keypoint_diff_px"])
+
+
+def _tiny_model(tmp_path, images: int = 4, vanishing: bool = False):
+    """A bislim n exported at 64x64, and a folder of random calibration images. Its convs
+    get He-initialised weights, unless ``vanishing``: as initialised, the deepest
+    activations of this tiny input are 0 on every image (their SiLUs' sigmoids 0.5)."""
+    torch.manual_seed(0)
+    model = PoseNet(NetworkConfig("bislim", "n", 2)).eval()
+    if not vanishing:
+        for conv in model.modules():
+            if isinstance(conv, torch.nn.Conv2d):
+                torch.nn.init.kaiming_normal_(conv.weight)
+    spec = ModelSpec(
+        class_names=["a", "b"],
+        obj_ids=[1, 2],
+        keypoints_3d=np.zeros((2, 9, 3)),
+        diameters=np.ones(2),
+        symmetric=[False, False],
+        input_size=(64, 64),
+        strides=list(model.strides),
+    )
+    fp32 = tmp_path / "m.onnx"
+    export_onnx(model, spec, fp32)
+    calib = tmp_path / "calib"
+    calib.mkdir()
+    rng = np.random.default_rng(0)
+    for i in range(images):
+        cv2.imwrite(str(calib / f"{i}.png"), rng.integers(0, 256, (48, 64, 3), np.uint8))
+    return fp32, calib
+
+
+def _activation_scales(path) -> dict[str, float]:
+    """Quantisation step of every uint8 activation of a QDQ model, by tensor name."""
+    graph = onnx.load(str(path)).graph
+    values = {init.name: numpy_helper.to_array(init) for init in graph.initializer}
+    return {
+        node.input[0]: float(values[node.input[1]])
+        for node in graph.node
+        if node.op_type == "QuantizeLinear" and values[node.input[2]].dtype == np.uint8
+    }
+
+
+def test_percentile_calibration_clips_ranges_that_minmax_keeps_whole(tmp_path):
+    fp32, calib = _tiny_model(tmp_path)
+    scales, formats = {}, {}
+    for method in ("minmax", "percentile"):
+        int8 = tmp_path / f"{method}.onnx"
+        formats[method] = quantize_int8(fp32, int8, calib, limit=4, method=method)["format"]
+        scales[method] = _activation_scales(int8)
+    assert scales["minmax"].keys() == scales["percentile"].keys()
+    ratios = np.array([scales["percentile"][k] / scales["minmax"][k] for k in scales["minmax"]])
+    assert np.all(ratios < 1)  # every range narrower than the whole one seen
+    assert "MinMax calibration" in formats["minmax"]
+    assert "Percentile 99.999 calibration" in formats["percentile"]
+
+
+def test_a_constant_activation_under_percentile_calibration_is_one_clear_error(tmp_path):
+    fp32, calib = _tiny_model(tmp_path, vanishing=True)
+    with pytest.raises(ValueError, match="m.onnx: percentile calibration needs every activation"):
+        quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=4, method="percentile")
+
+
+def test_an_unknown_calibration_method_is_refused_by_name(tmp_path):
+    fp32, calib = _tiny_model(tmp_path, images=1)
+    with pytest.raises(ValueError, match="unknown calibration method 'histogram'"):
+        quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=1, method="histogram")
+
+
+def test_the_export_command_offers_every_calibration_method():
+    option = next(p for p in export.params if p.name == "calib_method")
+    assert tuple(option.type.choices) == tuple(CALIBRATION_METHODS)

@@ -1,0 +1,103 @@
+"""How much accuracy INT8 keeps with each calibration method, on the selection sets.
+
+Quantises an fp32 bislim6d model as ``bislim6d export --int8 --calib-method M`` does
+(calibrated on the 50 real LM-O ``splits/train_blocks.txt`` frames), once per method,
+and scores the fp32 model and every INT8 file on the sets that choose settings, never on
+val_blocks: the real train_blocks frames (which the calibration saw) and rendered
+sequences (which nothing saw). At most one detection per class, the model's own pose
+mode unless ``--pose``. Writes ``benchmarks/results/NAME.{md,json}`` (default int8_calibration).
+
+Usage: python benchmarks/int8_calibration.py MODEL.onnx --sequence DIR [--sequence DIR]
+       [--methods minmax percentile entropy] [--threads 2] [--pose fused] [--name NAME]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+from pathlib import Path
+
+from _common import LMO, REPO, calibration_folder, cpu_label, write_results
+
+from bislim6d.export.quantize import CALIBRATION_METHODS, quantize_int8
+from bislim6d.runtime.benchmark import machine_info
+from bislim6d.runtime.bop import BopDataset
+from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.evaluation import CRITERIA, evaluate, read_targets
+from bislim6d.runtime.image import read_image
+
+RATES = ("recall", *CRITERIA)
+
+
+def selection_sets(sequences: list[Path]) -> list[tuple[str, BopDataset, dict | None]]:
+    """(name, dataset, BOP targets or None: every instance) of each selection set."""
+    real = BopDataset(LMO, "test", LMO / "splits" / "train_blocks.txt")
+    sets = [("train_blocks", real, read_targets(LMO / "test_targets_bop19.json"))]
+    return sets + [(str(root), BopDataset(root, "train_pbr"), None) for root in sequences]
+
+
+def scores(model: Path, sets: list, args: argparse.Namespace) -> dict[str, dict[str, float]]:
+    """Mean rates (%) of ``model`` on each selection set, by set name."""
+    options = {"pose": args.pose} if args.pose else {}
+    estimator = PoseEstimator(model, threads=args.threads, max_per_class=1, **options)
+    result = {}
+    for name, dataset, targets in sets:
+        report = evaluate(
+            dataset,
+            lambda frame: estimator(read_image(frame.rgb_path), camera=frame.K),
+            targets=targets,
+        )
+        result[name] = {k: 100 * report.mean[k] for k in RATES}
+    return result
+
+
+def markdown(rows: list[dict], args: argparse.Namespace, set_names: list[str]) -> list[str]:
+    model = os.path.relpath(args.model.resolve(), REPO)
+    sequences = "".join(f" --sequence {s}" for s in args.sequence)
+    pose = f" --pose {args.pose}" if args.pose else ""
+    name = f" --name {args.name}" if args.name != "int8_calibration" else ""
+    lines = [
+        f"# INT8 calibration methods ({cpu_label()})",
+        "",
+        f"`python benchmarks/int8_calibration.py {model}{sequences} --methods "
+        f"{' '.join(args.methods)} --threads {args.threads}{pose}{name}`: calibrated on the 50 "
+        "real train_blocks frames; 2D projection 5 px / ADD(-S) 0.1 d in percent, means "
+        "over the objects, at most 1 detection per class. Selection sets only: "
+        "val_blocks is not scored here.",
+        "",
+        "| model | " + " | ".join(set_names) + " |",
+        "|---|" + "---:|" * len(set_names),
+    ]
+    for row in rows:
+        cells = [f"{row[n]['proj_5px']:.1f} / {row[n]['add_s_01d']:.1f}" for n in set_names]
+        lines.append(f"| {row['model']} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("model", type=Path)
+    parser.add_argument("--sequence", type=Path, action="append", default=[])
+    parser.add_argument("--methods", nargs="+", choices=list(CALIBRATION_METHODS))
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--pose", choices=["pnp", "direct", "fused"])
+    parser.add_argument("--name", default="int8_calibration", help="results file name")
+    args = parser.parse_args()
+    args.methods = args.methods or list(CALIBRATION_METHODS)
+    sets = selection_sets(args.sequence)
+    rows = [{"model": "fp32", **scores(args.model, sets, args)}]
+    with tempfile.TemporaryDirectory() as tmp:
+        calib = calibration_folder(Path(tmp), "train_blocks.txt")
+        for method in args.methods:
+            int8 = Path(tmp) / f"int8_{method}.onnx"
+            quantize_int8(args.model, int8, calib, limit=64, method=method)
+            rows.append({"model": f"INT8, {method}", **scores(int8, sets, args)})
+            print(rows[-1], flush=True)
+    settings = {**vars(args), "model": str(args.model), "sequence": [str(s) for s in args.sequence]}
+    data = {"settings": settings, "machine": machine_info(), "rows": rows}
+    write_results(args.name, data, markdown(rows, args, [s[0] for s in sets]))
+
+
+if __name__ == "__main__":
+    main()
