@@ -17,51 +17,8 @@ from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.estimator import PoseEstimator
 
 
-def test_int8_keeps_head_fp32_and_runs(tmp_path):
-    torch.manual_seed(0)
-    model = PoseNet(NetworkConfig("bislim", "n", 2)).eval()
-    spec = ModelSpec(
-        class_names=["a", "b"],
-        obj_ids=[1, 2],
-        keypoints_3d=np.zeros((2, 9, 3)),
-        diameters=np.ones(2),
-        symmetric=[False, False],
-        input_size=(64, 64),
-        strides=list(model.strides),
-    )
-    fp32, int8 = tmp_path / "m.onnx", tmp_path / "m_int8.onnx"
-    export_onnx(model, spec, fp32)
-    calib = tmp_path / "calib"
-    calib.mkdir()
-    rng = np.random.default_rng(0)
-    for i in range(2):
-        cv2.imwrite(str(calib / f"{i}.png"), rng.integers(0, 256, (48, 64, 3), np.uint8))
-    record = quantize_int8(fp32, int8, calib, limit=2)
-
-    assert sorted(record["fp32_convs"]) == [f"/head/convs.{i}/Conv" for i in range(3)]
-    graph = onnx.load(str(int8)).graph
-    producers = {out: node for node in graph.node for out in node.output}
-    activation_types = {
-        init.data_type for init in graph.initializer if init.name.endswith("_zero_point")
-    }
-    assert onnx.TensorProto.UINT8 in activation_types  # U8S8: uint8 activations
-    for node in graph.node:
-        if node.op_type == "Conv":
-            weight = producers.get(node.input[1])  # None: a plain fp32 initializer
-            quantized = weight is not None and weight.op_type == "DequantizeLinear"
-            assert quantized != node.name.startswith("/head/"), node.name
-    assert producers["raw"].op_type != "DequantizeLinear"  # the tail stays fp32
-
-    estimator = PoseEstimator(int8, camera=np.diag([100.0, 100.0, 1.0]))
-    assert estimator.spec.training["quantization"]["quantized_convs"] > 50
-    estimator(rng.integers(0, 256, (48, 64, 3), np.uint8))
-    images = rng.random((2, 3, 64, 64), dtype=np.float32)
-    report = compare_outputs(run_onnx(fp32, images), run_onnx(int8, images), spec)
-    assert np.isfinite(report["max_keypoint_diff_px"])
-
-
 def _tiny_model(tmp_path, images: int = 4, vanishing: bool = False):
-    """A bislim n exported at 64x64, and a folder of random calibration images. Its convs
+    """A bislim n exported at 64x64, a folder of random calibration images, and the spec. Its convs
     get He-initialised weights, unless ``vanishing``: as initialised, the deepest
     activations of this tiny input are 0 on every image (their SiLUs' sigmoids 0.5)."""
     torch.manual_seed(0)
@@ -86,7 +43,35 @@ def _tiny_model(tmp_path, images: int = 4, vanishing: bool = False):
     rng = np.random.default_rng(0)
     for i in range(images):
         cv2.imwrite(str(calib / f"{i}.png"), rng.integers(0, 256, (48, 64, 3), np.uint8))
-    return fp32, calib
+    return fp32, calib, spec
+
+
+def test_int8_keeps_head_fp32_and_runs(tmp_path):
+    fp32, calib, spec = _tiny_model(tmp_path, images=2, vanishing=True)
+    int8 = tmp_path / "m_int8.onnx"
+    rng = np.random.default_rng(1)
+    record = quantize_int8(fp32, int8, calib, limit=2)
+
+    assert sorted(record["fp32_convs"]) == [f"/head/convs.{i}/Conv" for i in range(3)]
+    graph = onnx.load(str(int8)).graph
+    producers = {out: node for node in graph.node for out in node.output}
+    activation_types = {
+        init.data_type for init in graph.initializer if init.name.endswith("_zero_point")
+    }
+    assert onnx.TensorProto.UINT8 in activation_types  # U8S8: uint8 activations
+    for node in graph.node:
+        if node.op_type == "Conv":
+            weight = producers.get(node.input[1])  # None: a plain fp32 initializer
+            quantized = weight is not None and weight.op_type == "DequantizeLinear"
+            assert quantized != node.name.startswith("/head/"), node.name
+    assert producers["raw"].op_type != "DequantizeLinear"  # the tail stays fp32
+
+    estimator = PoseEstimator(int8, camera=np.diag([100.0, 100.0, 1.0]))
+    assert estimator.spec.training["quantization"]["quantized_convs"] > 50
+    estimator(rng.integers(0, 256, (48, 64, 3), np.uint8))
+    images = rng.random((2, 3, 64, 64), dtype=np.float32)
+    report = compare_outputs(run_onnx(fp32, images), run_onnx(int8, images), spec)
+    assert np.isfinite(report["max_keypoint_diff_px"])
 
 
 def _activation_scales(path) -> dict[str, float]:
@@ -101,7 +86,7 @@ def _activation_scales(path) -> dict[str, float]:
 
 
 def test_percentile_calibration_clips_ranges_that_minmax_keeps_whole(tmp_path):
-    fp32, calib = _tiny_model(tmp_path)
+    fp32, calib, _ = _tiny_model(tmp_path)
     scales, formats = {}, {}
     for method in ("minmax", "percentile"):
         int8 = tmp_path / f"{method}.onnx"
@@ -115,13 +100,13 @@ def test_percentile_calibration_clips_ranges_that_minmax_keeps_whole(tmp_path):
 
 
 def test_a_constant_activation_under_percentile_calibration_is_one_clear_error(tmp_path):
-    fp32, calib = _tiny_model(tmp_path, vanishing=True)
+    fp32, calib, _ = _tiny_model(tmp_path, vanishing=True)
     with pytest.raises(ValueError, match="m.onnx: percentile calibration needs every activation"):
         quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=4, method="percentile")
 
 
 def test_an_unknown_calibration_method_is_refused_by_name(tmp_path):
-    fp32, calib = _tiny_model(tmp_path, images=1)
+    fp32, calib, _ = _tiny_model(tmp_path, images=1)
     with pytest.raises(ValueError, match="unknown calibration method 'histogram'"):
         quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=1, method="histogram")
 
