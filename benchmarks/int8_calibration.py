@@ -8,7 +8,7 @@ sequences (which nothing saw). At most one detection per class, the model's own 
 mode unless ``--pose``. Writes ``benchmarks/results/NAME.{md,json}`` (default int8_calibration).
 
 Usage: python benchmarks/int8_calibration.py MODEL.onnx --sequence DIR [--sequence DIR]
-       [--methods minmax percentile entropy] [--threads 2] [--pose fused] [--name NAME]
+       [--methods minmax percentile] [--threads 2] [--pose fused] [--name NAME]
 """
 
 from __future__ import annotations
@@ -53,7 +53,11 @@ def scores(model: Path, sets: list, args: argparse.Namespace) -> dict[str, dict[
 
 
 def markdown(rows: list[dict], args: argparse.Namespace, set_names: list[str]) -> list[str]:
-    model = os.path.relpath(args.model.resolve(), REPO)
+    model = (
+        os.path.relpath(args.model.resolve(), REPO)
+        if args.model.resolve().is_relative_to(REPO)
+        else args.model
+    )
     sequences = "".join(f" --sequence {s}" for s in args.sequence)
     pose = f" --pose {args.pose}" if args.pose else ""
     name = f" --name {args.name}" if args.name != "int8_calibration" else ""

@@ -242,11 +242,10 @@ def _parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
 )
 @click.option(
     "--calib-method",
-    type=click.Choice(["minmax", "percentile", "entropy"]),
+    type=click.Choice(["minmax", "percentile"]),
     default="minmax",
     show_default=True,
-    help="How INT8 activation ranges are chosen: the whole range seen, its central 99.999%, "
-    "or onnxruntime's entropy threshold.",
+    help="How INT8 activation ranges are chosen: the whole range seen, or its central 99.999%.",
 )
 @click.option("--raw-weights", is_flag=True, help="Export the raw weights instead of the EMA.")
 @click.option(

@@ -13,9 +13,10 @@ with onnxruntime 1.32 on an AVX-512 VNNI Xeon (``benchmarks/speed.py``):
 * Left in fp32: the heads' 1x1 convs and everything after them (the keypoint tail, where
   8-bit steps would cost sub-pixel accuracy). The kept node names go into the metadata.
 * Calibration: MinMax by default (each activation's range over the calibration images);
-  percentile (the central 99.999%) and entropy (onnxruntime's KL-divergence threshold)
-  clip rare large activations for finer steps elsewhere
-  (``benchmarks/int8_calibration.py`` scores them against each other).
+  percentile (the central 99.999%) clips rare large activations for finer steps
+  elsewhere (``benchmarks/int8_calibration.py`` scores the two). onnxruntime's entropy
+  calibration is not offered: with onnxruntime 1.32 it gave exactly MinMax's scale for
+  every activation of the shipped nano, a lite0 model and the test model.
 """
 
 from __future__ import annotations
@@ -47,7 +48,6 @@ from .onnx_export import write_onnx
 CALIBRATION_METHODS: dict[str, tuple[CalibrationMethod, dict, str]] = {
     "minmax": (CalibrationMethod.MinMax, {}, "MinMax"),
     "percentile": (CalibrationMethod.Percentile, {"CalibPercentile": 99.999}, "Percentile 99.999"),
-    "entropy": (CalibrationMethod.Entropy, {}, "Entropy"),
 }
 
 
