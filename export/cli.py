@@ -327,9 +327,12 @@ def export(
             from .quantize import quantize_int8
 
             bar.set_postfix_str(stages[2])
-            record = _write(
-                quantize_int8, fp32, int8_path, Path(calib), calib_count, None, calib_method
-            )
+            try:
+                record = _write(
+                    quantize_int8, fp32, int8_path, Path(calib), calib_count, None, calib_method
+                )
+            except ValueError as exc:  # a calibration the model's activations do not allow
+                raise CommandError(str(exc)) from None
             int8_report = compare_outputs(run_onnx(fp32, images), run_onnx(int8_path, images), spec)
             bar.update()
             kept = len(record["fp32_convs"])
