@@ -8,7 +8,11 @@ sequences (which nothing saw). At most one detection per class, the model's own 
 mode unless ``--pose``. Writes ``benchmarks/results/NAME.{md,json}`` (default int8_calibration).
 
 Usage: python benchmarks/int8_calibration.py MODEL.onnx --sequence DIR [--sequence DIR]
-       [--methods minmax percentile] [--threads 2] [--pose fused] [--name NAME]
+       [--methods minmax percentile] [--keep-fp32 PREFIX ...] [--threads 2] [--pose fused]
+       [--name NAME]
+
+With ``--keep-fp32``, one more INT8 file: MinMax with the nodes of those name prefixes
+left in fp32 (``export --int8-keep-fp32``).
 """
 
 from __future__ import annotations
@@ -61,12 +65,13 @@ def markdown(rows: list[dict], args: argparse.Namespace, set_names: list[str]) -
     sequences = "".join(f" --sequence {s}" for s in args.sequence)
     pose = f" --pose {args.pose}" if args.pose else ""
     name = f" --name {args.name}" if args.name != "int8_calibration" else ""
+    kept = "".join(f" --keep-fp32 {p}" for p in args.keep_fp32)
     lines = [
         f"# INT8 calibration methods ({cpu_label()})",
         "",
         f"`python benchmarks/int8_calibration.py {model}{sequences} --methods "
-        f"{' '.join(args.methods)} --threads {args.threads}{pose}{name}`: calibrated on the 50 "
-        "real train_blocks frames; 2D projection 5 px / ADD(-S) 0.1 d in percent, means "
+        f"{' '.join(args.methods)}{kept} --threads {args.threads}{pose}{name}`: calibrated on "
+        "the 50 real train_blocks frames; 2D projection 5 px / ADD(-S) 0.1 d in percent, means "
         "over the objects, at most 1 detection per class. Selection sets only: "
         "val_blocks is not scored here.",
         "",
@@ -86,6 +91,7 @@ def main() -> None:
     parser.add_argument("--methods", nargs="+", choices=list(CALIBRATION_METHODS))
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--pose", choices=["pnp", "direct", "fused"])
+    parser.add_argument("--keep-fp32", action="append", default=[], metavar="PREFIX")
     parser.add_argument("--name", default="int8_calibration", help="results file name")
     args = parser.parse_args()
     args.methods = args.methods or list(CALIBRATION_METHODS)
@@ -98,6 +104,11 @@ def main() -> None:
             quantize_int8(args.model, int8, calib, limit=64, method=method)
             rows.append({"model": f"INT8, {method}", **scores(int8, sets, args)})
             print(rows[-1], flush=True)
+        if args.keep_fp32:
+            int8 = Path(tmp) / "int8_kept.onnx"
+            quantize_int8(args.model, int8, calib, limit=64, keep_fp32=tuple(args.keep_fp32))
+            label = "INT8, minmax, fp32: " + ", ".join(f"`{p}`" for p in args.keep_fp32)
+            rows.append({"model": label, **scores(int8, sets, args)})
     settings = {**vars(args), "model": str(args.model), "sequence": [str(s) for s in args.sequence]}
     data = {"settings": settings, "machine": machine_info(), "rows": rows}
     write_results(args.name, data, markdown(rows, args, [s[0] for s in sets]))

@@ -247,6 +247,14 @@ def _parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
     show_default=True,
     help="How INT8 activation ranges are chosen: the whole range seen, or its central 99.999%.",
 )
+@click.option(
+    "--int8-keep-fp32",
+    "keep_fp32",
+    multiple=True,
+    metavar="PREFIX",
+    help="Leave the nodes whose names start with PREFIX in fp32 too, e.g. "
+    "/backbone/body/_blocks.0/ (repeatable; the heads always stay fp32).",
+)
 @click.option("--raw-weights", is_flag=True, help="Export the raw weights instead of the EMA.")
 @click.option(
     "--input-size",
@@ -261,6 +269,7 @@ def export(
     calib: str | None,
     calib_count: int,
     calib_method: str,
+    keep_fp32: tuple[str, ...],
     raw_weights: bool,
     input_size: tuple[int, int] | None,
     force: bool,
@@ -329,9 +338,16 @@ def export(
             bar.set_postfix_str(stages[2])
             try:
                 record = _write(
-                    quantize_int8, fp32, int8_path, Path(calib), calib_count, None, calib_method
+                    lambda: quantize_int8(
+                        fp32,
+                        int8_path,
+                        Path(calib),
+                        calib_count,
+                        method=calib_method,
+                        keep_fp32=keep_fp32,
+                    )
                 )
-            except ValueError as exc:  # a calibration the model's activations do not allow
+            except ValueError as exc:  # a calibration or prefix the model does not allow
                 raise CommandError(str(exc)) from None
             int8_report = compare_outputs(run_onnx(fp32, images), run_onnx(int8_path, images), spec)
             bar.update()

@@ -12,6 +12,9 @@ with onnxruntime 1.32 on an AVX-512 VNNI Xeon (``benchmarks/speed.py``):
   alone they gain little, but keeping them fp32 adds a Q/DQ pair around each.
 * Left in fp32: the heads' 1x1 convs and everything after them (the keypoint tail, where
   8-bit steps would cost sub-pixel accuracy). The kept node names go into the metadata.
+* ``keep_fp32`` (``export --int8-keep-fp32 PREFIX``) leaves more nodes in fp32, by name
+  prefix: on the lite0 backbone the stem and the first blocks, at high resolution with
+  few channels, lose most accuracy to 8 bits (``benchmarks/int8_calibration.py``).
 * Calibration: MinMax by default (each activation's range over the calibration images);
   percentile (the central 99.999%) clips rare large activations for finer steps
   elsewhere (``benchmarks/int8_calibration.py`` scores the two). onnxruntime's entropy
@@ -89,6 +92,16 @@ def excluded_nodes(model: onnx.ModelProto) -> list[str]:
     return list(excluded)
 
 
+def nodes_named(model: onnx.ModelProto, prefixes: tuple[str, ...]) -> list[str]:
+    """The names of the nodes that start with one of ``prefixes``; ValueError naming a
+    prefix that matches none."""
+    names = [node.name for node in model.graph.node]
+    for prefix in prefixes:
+        if not any(name.startswith(prefix) for name in names):
+            raise ValueError(f"no node of the model is named {prefix}...")
+    return [name for name in names if prefixes and name.startswith(prefixes)]
+
+
 def quantize_int8(
     fp32_path: Path,
     int8_path: Path,
@@ -96,12 +109,15 @@ def quantize_int8(
     limit: int = 64,
     op_types: list[str] | None = None,
     method: str = "minmax",
+    keep_fp32: tuple[str, ...] = (),
 ) -> dict:
     """Write an INT8 QDQ version of a bislim6d fp32 model; returns what was quantized.
 
     ``op_types``: the operator types to quantise (None: every type onnxruntime can; the
-    others stay fp32). ``method``: a key of CALIBRATION_METHODS. A progress bar (on a
-    terminal) counts the calibration images.
+    others stay fp32). ``method``: a key of CALIBRATION_METHODS. ``keep_fp32``: node
+    name prefixes (e.g. ``/backbone/body/_blocks.0/``) whose nodes stay fp32 as well; a
+    prefix that names no node is a ValueError. A progress bar (on a terminal) counts the
+    calibration images.
     """
     if method not in CALIBRATION_METHODS:
         raise ValueError(
@@ -117,7 +133,7 @@ def quantize_int8(
         prepared = Path(tmp) / "prepared.onnx"
         quant_pre_process(str(fp32_path), str(prepared), skip_symbolic_shape=True)
         model = onnx.load(str(prepared))
-        excluded = excluded_nodes(model)
+        excluded = excluded_nodes(model) + nodes_named(model, keep_fp32)
         quantized = Path(tmp) / "int8.onnx"
         try:
             quantize_static(
@@ -152,6 +168,8 @@ def quantize_int8(
     }
     if op_types is not None:
         record["op_types"] = op_types
+    if keep_fp32:
+        record["kept_fp32_prefixes"] = list(keep_fp32)
     spec.training = {**spec.training, "quantization": record}
     write_onnx(proto, spec, int8_path)
     return record

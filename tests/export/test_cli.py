@@ -8,6 +8,8 @@ import contextlib
 import io
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 import torch
 
@@ -155,6 +157,16 @@ def test_max_steps_saves_and_a_preview_leaves_the_run_folder_free(config, tmp_pa
     state = torch.load(run / "last.pt", weights_only=False)
     assert state["config"]["name"] == "cube"
     assert (run / "best.pt").is_file()
+
+
+def test_a_node_prefix_that_names_nothing_is_one_error_line(checkpoint, tmp_path) -> None:
+    calib = tmp_path / "calib"
+    calib.mkdir()
+    cv2.imwrite(str(calib / "0.png"), np.full((48, 64, 3), 128, np.uint8))
+    out = tmp_path / "model.onnx"
+    args = ("--out", out, "--int8", "--calib", calib, "--int8-keep-fp32", "/nope/")
+    assert_one_error_line(run_main("export", checkpoint, *args), "/nope/")
+    assert not out.with_name("model_int8.onnx").exists()
 
 
 def test_export_checks_its_inputs_before_writing(checkpoint, tmp_path) -> None:

@@ -105,6 +105,24 @@ def test_a_constant_activation_under_percentile_calibration_is_one_clear_error(t
         quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=4, method="percentile")
 
 
+def test_nodes_named_to_stay_fp32_keep_float_weights(tmp_path):
+    fp32, calib, _ = _tiny_model(tmp_path, images=1)
+    int8 = tmp_path / "kept.onnx"
+    record = quantize_int8(fp32, int8, calib, limit=1, keep_fp32=("/neck/",))
+    graph = onnx.load(str(int8)).graph
+    producers = {out: node for node in graph.node for out in node.output}
+    convs = [node for node in graph.node if node.op_type == "Conv"]
+    quantized = {
+        node.name: getattr(producers.get(node.input[1]), "op_type", None) == "DequantizeLinear"
+        for node in convs
+    }
+    assert any(quantized[n] for n in quantized if n.startswith("/backbone/"))
+    assert not any(quantized[n] for n in quantized if n.startswith(("/neck/", "/head/")))
+    assert record["kept_fp32_prefixes"] == ["/neck/"]
+    with pytest.raises(ValueError, match="no node of the model is named /nope/"):
+        quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=1, keep_fp32=("/nope/",))
+
+
 def test_an_unknown_calibration_method_is_refused_by_name(tmp_path):
     fp32, calib, _ = _tiny_model(tmp_path, images=1)
     with pytest.raises(ValueError, match="unknown calibration method 'histogram'"):
