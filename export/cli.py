@@ -288,6 +288,8 @@ def export(
 
     if int8 and calib is None:
         raise CommandError("--int8 needs --calib FOLDER of real images")
+    if keep_fp32 and not int8:
+        raise CommandError("--int8-keep-fp32 applies to the INT8 model: add --int8")
     try:
         state = load_checkpoint(checkpoint)
         config = checkpoint_config(state)

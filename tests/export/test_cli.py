@@ -167,6 +167,8 @@ def test_a_node_prefix_that_names_nothing_is_one_error_line(checkpoint, tmp_path
     args = ("--out", out, "--int8", "--calib", calib, "--int8-keep-fp32", "/nope/")
     assert_one_error_line(run_main("export", checkpoint, *args), "/nope/")
     assert not out.with_name("model_int8.onnx").exists()
+    args = ("--out", tmp_path / "other.onnx", "--int8-keep-fp32", "/neck/")
+    assert_one_error_line(run_main("export", checkpoint, *args), "add --int8")
 
 
 def test_export_checks_its_inputs_before_writing(checkpoint, tmp_path) -> None:
