@@ -13,7 +13,7 @@ import numpy as np
 from bislim6d.runtime.benchmark import machine_info
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.evaluation import evaluate, read_targets
+from bislim6d.runtime.evaluation import EvaluationReport, Targets, evaluate, read_targets
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.results import write_text_atomic
 
@@ -79,13 +79,30 @@ def val_blocks_scores(estimator: PoseEstimator) -> dict:
     test_targets_bop19.json --max-per-class 1`` scores it (the estimator should keep at
     most 1 detection per class)."""
     dataset = BopDataset(LMO, "test", LMO / "splits" / "val_blocks.txt")
-    report = evaluate(
-        dataset,
-        lambda frame: estimator(read_image(frame.rgb_path), camera=frame.K),
-        targets=read_targets(LMO / "test_targets_bop19.json"),
-    )
+    report = evaluated(estimator, dataset, read_targets(LMO / "test_targets_bop19.json"))
     return {
         **{k: 100 * v for k, v in report.mean.items()},
         "median_depth_pct": report.pooled.median_errors["depth_pct"],
         "median_rot_deg": report.pooled.median_errors["rot_deg"],
     }
+
+
+def evaluated(
+    estimator: PoseEstimator, dataset: BopDataset, targets: Targets | None
+) -> EvaluationReport:
+    """The estimator's report on every frame of ``dataset`` (``targets``: the instances
+    to score, None: all)."""
+    return evaluate(
+        dataset,
+        lambda frame: estimator(read_image(frame.rgb_path), camera=frame.K),
+        targets=targets,
+    )
+
+
+def selection_sources(sequences: list[Path]) -> list[tuple[str, BopDataset, Targets | None]]:
+    """(name, dataset, targets) of the sets that choose settings, never val_blocks: the
+    real LM-O train_blocks frames with their BOP19 targets, then each rendered sequence
+    folder (every instance)."""
+    real = BopDataset(LMO, "test", LMO / "splits" / "train_blocks.txt")
+    sources = [("train_blocks", real, read_targets(LMO / "test_targets_bop19.json"))]
+    return sources + [(str(root), BopDataset(root, "train_pbr"), None) for root in sequences]

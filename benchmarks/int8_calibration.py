@@ -22,23 +22,18 @@ import os
 import tempfile
 from pathlib import Path
 
-from _common import LMO, REPO, calibration_folder, cpu_label, write_results
+from _common import (
+    REPO,
+    calibration_folder,
+    cpu_label,
+    evaluated,
+    selection_sources,
+    write_results,
+)
 
 from bislim6d.export.quantize import CALIBRATION_METHODS, quantize_int8
 from bislim6d.runtime.benchmark import machine_info
-from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.evaluation import CRITERIA, evaluate, read_targets
-from bislim6d.runtime.image import read_image
-
-RATES = ("recall", *CRITERIA)
-
-
-def selection_sets(sequences: list[Path]) -> list[tuple[str, BopDataset, dict | None]]:
-    """(name, dataset, BOP targets or None: every instance) of each selection set."""
-    real = BopDataset(LMO, "test", LMO / "splits" / "train_blocks.txt")
-    sets = [("train_blocks", real, read_targets(LMO / "test_targets_bop19.json"))]
-    return sets + [(str(root), BopDataset(root, "train_pbr"), None) for root in sequences]
 
 
 def scores(model: Path, sets: list, args: argparse.Namespace) -> dict[str, dict[str, float]]:
@@ -47,12 +42,8 @@ def scores(model: Path, sets: list, args: argparse.Namespace) -> dict[str, dict[
     estimator = PoseEstimator(model, threads=args.threads, max_per_class=1, **options)
     result = {}
     for name, dataset, targets in sets:
-        report = evaluate(
-            dataset,
-            lambda frame: estimator(read_image(frame.rgb_path), camera=frame.K),
-            targets=targets,
-        )
-        result[name] = {k: 100 * report.mean[k] for k in RATES}
+        report = evaluated(estimator, dataset, targets)
+        result[name] = {k: 100 * v for k, v in report.mean.items()}
     return result
 
 
@@ -95,7 +86,7 @@ def main() -> None:
     parser.add_argument("--name", default="int8_calibration", help="results file name")
     args = parser.parse_args()
     args.methods = args.methods or list(CALIBRATION_METHODS)
-    sets = selection_sets(args.sequence)
+    sets = selection_sources(args.sequence)
     rows = [{"model": "fp32", **scores(args.model, sets, args)}]
     with tempfile.TemporaryDirectory() as tmp:
         calib = calibration_folder(Path(tmp), "train_blocks.txt")

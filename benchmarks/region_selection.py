@@ -30,13 +30,13 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _common import LMO, REPO, RESULTS, write_results
+from _common import REPO, RESULTS, selection_sources, write_results
 from region_refine import synth_command
 
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.detection import Detection
 from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.evaluation import evaluate, read_targets
+from bislim6d.runtime.evaluation import evaluate
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.region import RegionRefiner, RegionSettings
 
@@ -103,12 +103,8 @@ def selection_sets(
 ) -> list[SelectionSet]:
     """train_blocks, its perturbed draws and the sequences (the first ``frames`` frames
     of each, None: all)."""
-    real = BopDataset(LMO, "test", LMO / "splits" / "train_blocks.txt")
-    targets = read_targets(LMO / "test_targets_bop19.json")
-    sources = [("train_blocks", real, targets)]
-    sources += [(str(root), BopDataset(root, "train_pbr"), None) for root in sequences]
     sets = []
-    for name, dataset, set_targets in sources:
+    for name, dataset, set_targets in selection_sources(sequences):
         images, starts = {}, {}
         dataset.frames = [
             f for f in dataset.frames if set_targets is None or (f.scene_id, f.im_id) in set_targets
