@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 
 from bislim6d.runtime.errors import Bislim6dError
 
 _NAMES = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}
+#: exponent numbers without a decimal point (1e-4), which YAML 1.1 reads as strings
+_EXPONENT_NUMBER = re.compile(r"[+-]?\d+[eE][+-]?\d+")
 
 
 class ConfigError(Bislim6dError, ValueError):
@@ -99,6 +102,8 @@ def convert(value: object, hint: object, source: str, key: str) -> object:
     elif hint in _NAMES:
         if _is_a(value, hint):
             return float(value) if hint is float else value
+        if hint is float and isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value):
+            return float(value)
         if hint is str and isinstance(value, bool):
             raise ConfigError(
                 f"{source}: {key}: expected a string, got {value!r}: YAML reads off, on, yes "

@@ -51,6 +51,8 @@ def test_values_become_the_declared_types(config_file: Path) -> None:
     config = load_config(config_file, ("augment.scale=[1, 2]", "schedule.lr=1", "anchors=null"))
     assert config.input_size == (64, 96) and config.augment.scale == (1.0, 2.0)
     assert isinstance(config.schedule.lr, float) and config.class_names == ["obj_000003"]
+    # YAML 1.1 reads 1e-4 (no decimal point) as a string; a number field takes it
+    assert load_config(config_file, ("schedule.lr=1e-4",)).schedule.lr == 1e-4
     assert config.data.train[0].root == str(config_file.parent / "data")
 
 
@@ -65,6 +67,7 @@ def test_a_checkpoint_config_round_trips(config_file: Path) -> None:
         ("schedule.workers=-1", "schedule.workers = -1: must be >= 0"),
         ("schedule.epochs=2.5", "schedule.epochs: expected an integer, got 2.5"),
         ("schedule.epochs=true", "schedule.epochs: expected an integer, got True"),
+        ("schedule.lr=fast", "schedule.lr: expected a number, got 'fast'"),
         ("data.train=[{weight: 1}]", "data.train[0].root is required"),
         ("data.train=[{root: data, weight: 0}]", "data.train[0].weight = 0.0: must be > 0"),
         ("data.val={root: data, extra: 1}", "unknown key 'data.val.extra'"),
