@@ -67,6 +67,9 @@ class ScheduleConfig:
     #: memory layout of the network's activations and weights while training:
     #: channels_last (NHWC; oneDNN's and cuDNN's fast layout) or contiguous (NCHW)
     memory_format: str = "channels_last"
+    #: train with the INT8 export's rounding simulated (export/fake_quant.py), for a
+    #: network that is to ship as INT8; the checkpoint stays fp32
+    quantization_aware: bool = False
     #: under torchrun on GPUs: BatchNorm statistics over all processes' batches
     sync_bn: bool = False
 

@@ -31,6 +31,7 @@ from .config import TrainConfig
 from .data import EpochSamples, PoseDataset, collate, load_photos
 from .decode import predictor_grid
 from .distributed import Cluster, EpochSampler, start_process_group, sum_over_ranks
+from .fake_quant import FakeQuantization
 from .loss import ObjectShapes, PoseLoss
 from .nn.model import PoseNet
 from .onnx_import import load_onnx_weights, recalibrate_batchnorm
@@ -255,6 +256,8 @@ class Trainer:
         if s.sync_bn and self.cluster.distributed:
             self.model = torch.nn.SyncBatchNorm.convert_sync_batchnorm(self.model)
         self.ema = ModelEMA(self.model, s.ema_decay) if self.cluster.is_main else None
+        # after the EMA copy: the averaged weights stay a plain fp32 network
+        self.fake_quant = self._fake_quantization() if s.quantization_aware else None
         self.optimizer = _optimizer(self.model, config)
         self.epoch, self.best_score, self.history = 0, -math.inf, []
         #: where an interrupted epoch resumes: its steps done and their loss sums
@@ -263,6 +266,14 @@ class Trainer:
         self._ddp_trainable: tuple[bool, ...] = ()
         if resume:
             self._restore(load_checkpoint(self.out_dir / "last.pt"))
+
+    def _fake_quantization(self) -> FakeQuantization:
+        """The INT8 rounding of everything the export quantizes (all but the heads)."""
+        example = torch.zeros(1, 3, *self.config.train_size, device=self.device)
+        fp32 = [m for m in (self.model.head, self.model.magic_cube) if m is not None]
+        return FakeQuantization(
+            self.model, example.contiguous(memory_format=self.memory_format), skip=fp32
+        )
 
     def _initialise(self, path: str, batches: int = 4) -> None:
         """Start from a checkpoint's EMA weights, or from an exported model's weights with

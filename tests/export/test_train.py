@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 from bislim6d.export.cli import export, train
 from bislim6d.export.config import load_config
+from bislim6d.export.nn.model import PoseNet
 from bislim6d.export.train import Trainer, training_dataset
 from bislim6d.runtime.direct import decode_direct
 from bislim6d.runtime.estimator import PoseEstimator
@@ -262,3 +263,25 @@ def test_a_run_stopped_within_an_epoch_resumes_exactly(cube_root, tmp_path) -> N
     weights = straight.model.state_dict()
     assert all(torch.equal(v, weights[k]) for k, v in resumed.model.state_dict().items())
     assert [r["loss"] for r in resumed.history] == [r["loss"] for r in straight.history]
+
+
+def test_quantization_aware_training_rounds_the_step_and_saves_fp32_weights(
+    cube_root, tmp_path
+) -> None:
+    root, _ = cube_root
+    overrides = ("schedule.epochs=1", "schedule.epoch_size=2", "schedule.batch_size=2")
+    overrides += ("schedule.workers=0", "schedule.threads=1", "schedule.amp='off'")
+    config = load_config(_config(root, tmp_path), (*overrides, "schedule.quantization_aware=true"))
+    trainer = Trainer(config, tmp_path / "run")
+    trainer.run()
+    x = torch.rand(1, 3, 160, 160)
+    with torch.no_grad():
+        rounded = trainer.model.eval()(x)
+        trainer.fake_quant.remove()
+        plain = trainer.model(x)
+    assert not torch.allclose(rounded, plain, atol=1e-4)
+    saved = PoseNet(config.network_config()).eval()
+    saved.load_state_dict(torch.load(tmp_path / "run" / "last.pt", weights_only=True)["model"])
+    with torch.no_grad():
+        # the checkpoint holds the plain fp32 network (to rounding: NCHW here, NHWC there)
+        assert torch.allclose(saved(x), plain, atol=1e-5)
