@@ -145,6 +145,7 @@ class FakeQuantization:
         skip: Iterable[nn.Module] = (),
     ) -> None:
         self.model = model
+        self.calibrating = False
         skipped = {id(m) for m in skip}
         producers = _producers(model, skipped)
         self.ranges: dict[nn.Module, ActivationRange] = {
@@ -157,9 +158,24 @@ class FakeQuantization:
 
     def _round_output(self, module: nn.Module, _inputs, output: torch.Tensor) -> torch.Tensor:
         rounding = self.ranges[module]
-        if self.model.training or rounding.low is None:
+        if self.model.training or self.calibrating or rounding.low is None:
             rounding.observe(output)
         return rounding(output)
+
+    @torch.no_grad()
+    def calibrate(self, batches: Iterable[torch.Tensor]) -> None:
+        """Set the activation ranges to the min/max over ``batches`` (B, 3, H, W), in eval
+        mode, as the export's MinMax calibration does over its images."""
+        for rounding in self.ranges.values():
+            rounding.low = rounding.high = None
+        was_training, self.calibrating = self.model.training, True
+        try:
+            self.model.eval()
+            for batch in batches:
+                self.model(batch)
+        finally:
+            self.calibrating = False
+            self.model.train(was_training)
 
     def remove(self) -> None:
         """Back to the plain fp32 forward pass."""

@@ -85,3 +85,18 @@ def test_gradients_pass_and_removal_restores_the_fp32_network() -> None:
     net.eval()
     assert net.state_dict().keys() == state.keys()
     assert torch.equal(net(x), plain)
+
+
+def test_calibration_takes_the_range_over_every_batch() -> None:
+    net = _layers(None)
+    small, large = torch.randn(1, 3, 16, 16), 3 * torch.randn(1, 3, 16, 16)
+    fake = FakeQuantization(net, small)
+    (rounding,) = fake.ranges.values()
+    alone = {}
+    for name, batch in (("small", small), ("large", large)):
+        fake.calibrate([batch])
+        alone[name] = rounding.low, rounding.high
+    fake.calibrate([small, large])
+    assert rounding.low == min(alone["small"][0], alone["large"][0]) < 0
+    assert rounding.high == max(alone["small"][1], alone["large"][1]) > 0
+    assert alone["small"] != alone["large"] and not net.training
