@@ -390,17 +390,19 @@ class _Region:
         pixels within it: lines across thin parts would reach the background) and outside
         it (keeping only pixels outside); None when too few pixels."""
         bins, ignored, low = crop.bins, crop.ignored, crop.low
-        inside = _fill(bins.shape, [outline - low]).astype(bool)
+        height, width = bins.shape
+        inside = _fill(bins.shape, [outline - low])
         size = 1 << (3 * HISTOGRAM_BITS)
         steps = np.arange(1, settings.ring + 1, dtype=np.float64)
         offsets = np.concatenate([-steps, steps])  # inside first, then outside
         xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
-        x, y = xy.reshape(-1, 2).astype(np.int32).T
-        outside = np.tile(offsets > 0, len(outline))
-        ok = (x >= 0) & (y >= 0) & (x < bins.shape[1]) & (y < bins.shape[0])
-        x, y, outside = x[ok], y[ok], outside[ok]
-        keep = (inside[y, x] != outside) & ~ignored[y, x]
-        side_bins = bins[y[keep], x[keep]] + size * outside[keep]
+        x, y = xy[..., 0].astype(np.intp), xy[..., 1].astype(np.intp)  # (P, 2 ring)
+        ok = (x >= 0) & (y >= 0) & (x < width) & (y < height)
+        pixel = (y * width + x)[ok]  # flat crop index of each sample on the crop
+        outside = np.broadcast_to(offsets > 0, ok.shape)[ok]
+        keep = (inside.ravel()[pixel] > 0) != outside
+        keep &= ~ignored.ravel()[pixel]
+        side_bins = bins.ravel()[pixel[keep]] + size * outside[keep]
         counts = np.bincount(side_bins, minlength=2 * size)
         fg, bg = counts[:size], counts[size:]
         fg_count, bg_count = fg.sum(), bg.sum()
