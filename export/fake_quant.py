@@ -20,8 +20,11 @@ What is rounded, by module, following the QDQ graph that onnxruntime builds:
   drops those and clips by the quantization range instead).
 
 Which outputs feed what is found once, by a probe forward pass that records the tensors
-each module receives and returns. The network's state_dict is not touched (no new
-parameters or buffers), so checkpoints stay loadable by a plain network.
+each module receives and returns. A module called more than once per pass (an MBConv's
+ReLU6 serves its expand and its depthwise conv) keeps one range over all its calls, where
+the export has one per tensor, so its simulated steps are coarser than the export's there.
+The network's state_dict is not touched (no new parameters or buffers), so checkpoints
+stay loadable by a plain network.
 """
 
 from __future__ import annotations
@@ -94,6 +97,7 @@ def _producers(model: nn.Module, skip: set[int]) -> list[nn.Module]:
 
 
 def _modules_outside(model: nn.Module, skip: set[int]) -> Iterable[nn.Module]:
+    """``model`` and its submodules, but not those whose id is in ``skip`` nor theirs."""
     stack = [model]
     while stack:
         module = stack.pop()
