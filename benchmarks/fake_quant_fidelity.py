@@ -24,10 +24,8 @@ from _common import calibration_folder, cpu_label, write_results
 
 from bislim6d.export.checkpoint import load_checkpoint, model_from_checkpoint
 from bislim6d.export.fake_quant import FakeQuantization
-from bislim6d.export.quantize import calibration_images, quantize_int8
+from bislim6d.export.quantize import calibration_images, calibration_inputs, quantize_int8
 from bislim6d.runtime.contract import INPUT_NAME, NUM_BOX_CHANNELS, OUTPUT_NAME
-from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import load_model
 
 CHANNELS = {"keypoints": slice(0, NUM_BOX_CHANNELS - 1), "confidence": NUM_BOX_CHANNELS - 1}
@@ -39,8 +37,7 @@ def raw_outputs(args: argparse.Namespace) -> dict[str, np.ndarray]:
         calib = calibration_folder(Path(tmp), "train_blocks.txt")
         int8 = Path(tmp) / "int8.onnx"
         quantize_int8(args.model, int8, calib, limit=50)
-        estimator = PoseEstimator(args.model, camera=np.eye(3))
-        frames = [estimator.preprocess(read_image(p))[0] for p in calibration_images(calib, 50)]
+        frames = list(calibration_inputs(args.model, calibration_images(calib, 50))[1])
         outputs = {"fp32": onnx_outputs(args.model, frames), "int8": onnx_outputs(int8, frames)}
     network = model_from_checkpoint(load_checkpoint(args.checkpoint))
     simulation = FakeQuantization(network, torch.from_numpy(frames[0]), skip=[network.head])

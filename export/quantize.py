@@ -25,7 +25,7 @@ with onnxruntime 1.32 on an AVX-512 VNNI Xeon (``benchmarks/speed.py``):
 from __future__ import annotations
 
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +102,15 @@ def nodes_named(model: onnx.ModelProto, prefixes: tuple[str, ...]) -> list[str]:
     return [name for name in names if prefixes and name.startswith(prefixes)]
 
 
+def calibration_inputs(
+    fp32_path: Path, paths: Iterable[Path]
+) -> tuple[ModelSpec, Iterator[np.ndarray]]:
+    """The model's spec, and its inputs (1, 3, H, W) float32 for the images at ``paths``,
+    preprocessed exactly as the runtime does (made one at a time, as they are taken)."""
+    estimator = PoseEstimator(fp32_path, camera=np.eye(3))
+    return estimator.spec, (estimator.preprocess(read_image(p))[0] for p in paths)
+
+
 def quantize_int8(
     fp32_path: Path,
     int8_path: Path,
@@ -124,11 +133,9 @@ def quantize_int8(
             f"unknown calibration method {method!r} ({', '.join(CALIBRATION_METHODS)})"
         )
     calibrator, calibrator_options, method_label = CALIBRATION_METHODS[method]
-    estimator = PoseEstimator(fp32_path, camera=np.eye(3))
-    spec: ModelSpec = estimator.spec
     paths = calibration_images(calib_folder, limit)
     bar = tqdm(paths, desc="INT8 calibration", unit="img", disable=None, leave=False)
-    tensors = (estimator.preprocess(read_image(p))[0] for p in bar)
+    spec, tensors = calibration_inputs(fp32_path, bar)
     with tempfile.TemporaryDirectory() as tmp:
         prepared = Path(tmp) / "prepared.onnx"
         quant_pre_process(str(fp32_path), str(prepared), skip_symbolic_shape=True)
