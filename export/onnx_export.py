@@ -1,7 +1,8 @@
 """Export a trained network to a bislim6d ONNX model (the runtime's contract) and check it.
 
-Legacy (TorchScript) exporter, opset 17, only the batch axis dynamic, ``onnx.checker``
-afterwards; every metadata entry of ``ModelSpec`` filled from the training data.
+Legacy (TorchScript) exporter, opset 17, only the batch axis dynamic, Reshape targets made
+constant (``onnx_shapes``), ``onnx.checker`` afterwards; every metadata entry of
+``ModelSpec`` filled from the training data.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from bislim6d.runtime.model import load_model
 from .config import TrainConfig
 from .decode import decode_keypoints, predictor_grid
 from .nn.model import PoseNet
+from .onnx_shapes import freeze_reshape_targets
 
 OPSET = 17
 
@@ -93,7 +95,7 @@ def export_onnx(model: PoseNet, spec: ModelSpec, path: Path) -> None:
             output_names=[OUTPUT_NAME],
             dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}},
         )
-    proto = onnx.load_from_string(buffer.getvalue())
+    proto = freeze_reshape_targets(onnx.load_from_string(buffer.getvalue()))
     _declare_output_shape(proto, spec)
     write_onnx(proto, spec, path)
 
