@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import time
 from pathlib import Path
 
@@ -21,6 +22,22 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("BISLIM6D_SHARED", REPO / ".." / "shared")).resolve()
 RESULTS = REPO / "benchmarks" / "results"
 LMO = SHARED / "data" / "lmo"
+# The last commit that shipped the CSPDarknet nano (models/bislim6d_lmo_n{,_int8}.onnx),
+# which the nano's INT8 and OpenVINO studies measure.
+NANO_COMMIT = "3678054"
+
+
+def nano_model(work: Path, int8: bool = False) -> Path:
+    """The formerly shipped nano's fp32 (or INT8) file, written into ``work`` from git."""
+    name = f"bislim6d_lmo_n{'_int8' if int8 else ''}.onnx"
+    blob = subprocess.run(
+        ["git", "-C", str(REPO), "show", f"{NANO_COMMIT}:models/{name}"],
+        check=True,
+        capture_output=True,
+    ).stdout
+    path = work / name
+    path.write_bytes(blob)
+    return path
 
 
 def cpu_label() -> str:

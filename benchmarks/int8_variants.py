@@ -1,6 +1,7 @@
 """Which INT8 quantisation pays off on the shipped nano: network time against fp32.
 
-Quantises ``models/bislim6d_lmo_n.onnx`` (QDQ, uint8 activations, int8 per-channel
+Quantises the nano shipped until 2026-12-22 (``models/bislim6d_lmo_n.onnx`` at
+``_common.NANO_COMMIT``, read from git) (QDQ, uint8 activations, int8 per-channel
 weights, MinMax calibration on the 50 real ``splits/train.txt`` images, head convs in
 fp32, as ``bislim6d export --int8``) in several variants that differ in which operator
 types are quantised, then times every variant and the fp32 graph with onnxruntime in
@@ -18,14 +19,13 @@ from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
-from _common import REPO, alternating_medians, calibration_folder, write_results
+from _common import alternating_medians, calibration_folder, nano_model, write_results
 
 from bislim6d.export.quantize import quantize_int8
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import session_options
 
-FP32 = REPO / "models" / "bislim6d_lmo_n.onnx"
 #: variant -> operator types to quantise (None: onnxruntime's default, every supported op)
 VARIANTS = {
     "all supported ops (shipped recipe)": None,
@@ -41,17 +41,18 @@ def main() -> None:
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_int8_"))
     calibration = calibration_folder(work)
-    files = {"fp32": FP32}
+    fp32 = nano_model(work)
+    files = {"fp32": fp32}
     for i, (name, op_types) in enumerate(VARIANTS.items()):
         files[name] = work / f"variant{i}.onnx"
-        quantize_int8(FP32, files[name], calibration, limit=50, op_types=op_types)
+        quantize_int8(fp32, files[name], calibration, limit=50, op_types=op_types)
     options = session_options(args.threads)
     sessions = {
         name: ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
         for name, path in files.items()
     }
     first = sorted(calibration.iterdir())[0]
-    frame = {"images": PoseEstimator(FP32, camera=np.eye(3)).preprocess(read_image(first))[0]}
+    frame = {"images": PoseEstimator(fp32, camera=np.eye(3)).preprocess(read_image(first))[0]}
     reference = sessions["fp32"].run(None, frame)[0]
     medians = alternating_medians(sessions, frame, args.rounds)
     rows = [

@@ -1,6 +1,7 @@
 """OpenVINO's own INT8 path (NNCF post-training quantisation) for the shipped nano.
 
-Quantises ``models/bislim6d_lmo_n.onnx`` with NNCF (``pip install nncf``; not a
+Quantises the nano shipped until 2026-12-22 (``models/bislim6d_lmo_n.onnx`` at
+``_common.NANO_COMMIT``, read from git) with NNCF (``pip install nncf``; not a
 dependency of bislim6d): MinMax statistics on the 50 real ``splits/train_blocks.txt``
 frames, the ``mixed`` preset by default (symmetric weights, asymmetric activations;
 ``--preset performance``: symmetric both), the heads' 1x1
@@ -32,9 +33,9 @@ import onnx
 import onnxruntime as ort
 from _common import (
     LMO,
-    REPO,
     alternating_medians,
     calibration_folder,
+    nano_model,
     score_val_blocks,
     write_results,
 )
@@ -45,9 +46,6 @@ from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import session_options
 from bislim6d.runtime.openvino_backend import OpenVinoSession
-
-FP32 = REPO / "models" / "bislim6d_lmo_n.onnx"
-ORT_INT8 = REPO / "models" / "bislim6d_lmo_n_int8.onnx"
 
 
 def nncf_quantize(fp32: Path, out: Path, calibration: Path, preset: str) -> Path:
@@ -86,12 +84,13 @@ def main() -> None:
     machine = machine_info()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_nncf_"))
     calibration = calibration_folder(work, "train_blocks.txt")
-    nncf_file = nncf_quantize(FP32, work / "bislim6d_lmo_n_nncf.xml", calibration, args.preset)
+    fp32, ort_int8 = nano_model(work), nano_model(work, int8=True)
+    nncf_file = nncf_quantize(fp32, work / "bislim6d_lmo_n_nncf.xml", calibration, args.preset)
     cases = {  # name: (file, backend, OpenVINO's precision for what stays in float)
-        "onnxruntime fp32": (FP32, "onnxruntime", "f32"),  # onnxruntime ignores it
-        "onnxruntime INT8 (shipped file)": (ORT_INT8, "onnxruntime", "f32"),
-        "OpenVINO f32": (FP32, "openvino", "f32"),
-        "OpenVINO bf16": (FP32, "openvino", "bf16"),
+        "onnxruntime fp32": (fp32, "onnxruntime", "f32"),  # onnxruntime ignores it
+        "onnxruntime INT8 (shipped file)": (ort_int8, "onnxruntime", "f32"),
+        "OpenVINO f32": (fp32, "openvino", "f32"),
+        "OpenVINO bf16": (fp32, "openvino", "bf16"),
         "OpenVINO NNCF INT8, f32 elsewhere": (nncf_file, "openvino", "f32"),
         "OpenVINO NNCF INT8, bf16 elsewhere": (nncf_file, "openvino", "bf16"),
     }
@@ -103,7 +102,7 @@ def main() -> None:
         for name, (path, backend, precision) in cases.items()
     }
     frame = read_image(LMO / "test" / "000002" / "rgb" / "000102.png")
-    feed = {"images": PoseEstimator(FP32, camera=np.eye(3)).preprocess(frame)[0]}
+    feed = {"images": PoseEstimator(fp32, camera=np.eye(3)).preprocess(frame)[0]}
     medians = alternating_medians(sessions, feed, args.rounds)
     rows = []
     for name, (path, backend, precision) in cases.items():

@@ -59,7 +59,7 @@ def test_speed_quick_writes_a_table(tmp_path):
 
 
 def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
-    model = SCRIPTS.parent / "models" / "bislim6d_lmo_n.onnx"
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0.onnx"
     args = ["--lmo", str(lmo_dir), "--frames", "3", "--out", str(tmp_path)]
     run_script("error_breakdown.py", str(model), *args)
     record = json.loads((tmp_path / "error_breakdown.json").read_text())
@@ -101,7 +101,7 @@ def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
               "--seed", "3", "--objects-per-image", "8-8", "--camera",
               str(lmo_dir / "camera.json"), "--quiet"]  # fmt: skip
     subprocess.run([*CLI, *render], check=True, capture_output=True, timeout=300)
-    model = SCRIPTS.parent / "models" / "bislim6d_lmo_n.onnx"
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0.onnx"
     run_script("region_selection.py", str(model), "--sequence", str(sequence), "--frames", "2",
                "--draws", "1", "--out", str(tmp_path), "--settings",
                '{"histogram_prior": 0, "histogram_refresh": []}')  # fmt: skip

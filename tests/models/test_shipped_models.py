@@ -3,13 +3,15 @@
 * On the committed example images (synthetic LM-O scenes rendered by ``bislim6d synth``
   with procedural backgrounds, poses known): the share of visible instances that are
   detected with the right class and their projected centroid within 10 px must not drop
-  below the measured value minus a margin. (Out of its training domain the shipped nano
-  localises objects but its keypoints are far off, so a pose-level criterion could not
-  catch a regression; models/README.md says so.)
+  below the measured value minus a margin. (These procedural scenes are far from the
+  shipped model's training renders, so a pose-level criterion would not catch a
+  regression there.)
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
   ADD(-S) (0.1 d), plain, with test-time augmentation and with region refinement (the
   contour sidecar shipped beside each model), must not regress by more than a small
-  margin below the measured figures; region refinement must raise the 2D rate.
+  margin below the measured figures; region refinement must raise the 2D rate. Seven of
+  these frames are in the shipped model's training split (train_blocks): a regression
+  guard, not an accuracy figure.
 """
 
 from __future__ import annotations
@@ -33,18 +35,18 @@ MIN_VISIB = 0.5
 CENTROID_PX = 10.0
 
 # Measured figures (models/README.md) and the regression margins below them.
-EXAMPLE_RATE = {"bislim6d_lmo_n": 0.8125, "bislim6d_lmo_n_int8": 0.875}  # of 16 instances
+EXAMPLE_RATE = {"bislim6d_lmo_lite0": 0.6875, "bislim6d_lmo_lite0_int8": 0.6875}  # of 16
 EXAMPLE_MARGIN = 0.1
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {  # (model, tta) -> measured rates
-    ("bislim6d_lmo_n", False): {"proj_5px": 0.615, "add_s_01d": 0.351},
-    ("bislim6d_lmo_n", True): {"proj_5px": 0.643, "add_s_01d": 0.308},
-    ("bislim6d_lmo_n_int8", False): {"proj_5px": 0.615, "add_s_01d": 0.389},
-    ("bislim6d_lmo_n_int8", True): {"proj_5px": 0.643, "add_s_01d": 0.296},
+    ("bislim6d_lmo_lite0", False): {"proj_5px": 0.683, "add_s_01d": 0.373},
+    ("bislim6d_lmo_lite0", True): {"proj_5px": 0.769, "add_s_01d": 0.372},
+    ("bislim6d_lmo_lite0_int8", False): {"proj_5px": 0.722, "add_s_01d": 0.338},
+    ("bislim6d_lmo_lite0_int8", True): {"proj_5px": 0.751, "add_s_01d": 0.373},
 }
-REFINED_RATES = {  # measured with refine="region" (keypoint weight 0.1) on the same frames
-    "bislim6d_lmo_n": {"proj_5px": 0.693, "add_s_01d": 0.397},
-    "bislim6d_lmo_n_int8": {"proj_5px": 0.693, "add_s_01d": 0.425},
+REFINED_RATES = {  # measured with refine="region" on the same frames
+    "bislim6d_lmo_lite0": {"proj_5px": 0.744, "add_s_01d": 0.468},
+    "bislim6d_lmo_lite0_int8": {"proj_5px": 0.797, "add_s_01d": 0.481},
 }
 MARGIN = 0.05
 
