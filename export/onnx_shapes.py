@@ -55,7 +55,9 @@ def _batch_first(shapes: list[tuple[int, ...]]) -> bool:
 def _reshape_output_shapes(
     proto: onnx.ModelProto, reshapes: list[onnx.NodeProto], batch: int
 ) -> dict[str, tuple[int, ...]]:
-    """Output shape of each Reshape when the graph runs on zeros of batch ``batch``."""
+    """Output shape of each Reshape when the graph runs on float32 zeros of batch
+    ``batch`` (every symbolic input axis is taken as the batch: the exporter leaves only
+    that one symbolic)."""
     probe = onnx.ModelProto()
     probe.CopyFrom(proto)
     names = [n.output[0] for n in reshapes]

@@ -9,7 +9,7 @@
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
   ADD(-S) (0.1 d), plain, with test-time augmentation and with region refinement (the
   contour sidecar shipped beside each model), must not regress by more than a small
-  margin below the measured figures; region refinement must raise the 2D rate. Seven of
+  margin below the measured figures; region refinement must raise the 2D rate. Five of
   these frames are in the shipped model's training split (train_blocks): a regression
   guard, not an accuracy figure.
 """
