@@ -79,32 +79,48 @@ def cost(model: Path, threads: int, runs: int, settings: RegionSettings) -> dict
     return result
 
 
+SEQUENCE_MODES = ("detect", "detect + refine", "track")
+
+
 def sequence_scores(
-    model: Path, root: Path, threads: int, detect_every: int, settings: RegionSettings
+    model: Path,
+    root: Path,
+    threads: int,
+    detect_every: int,
+    settings: RegionSettings,
+    follow: RegionSettings = FOLLOW_SETTINGS,
+    modes: tuple[str, ...] = SEQUENCE_MODES,
 ) -> list[dict]:
-    """ADD(-S), 2D and FPS on every sequence of ``root``: detect, detect + refine, track.
-    No warm-up: the FPS holds each estimator's first, slower inferences."""
+    """ADD(-S), 2D and FPS on every sequence of ``root`` in each of ``modes``: detect,
+    detect + refine, track (following with ``follow``; also the median ms of the
+    followed frames). No warm-up: the FPS holds each estimator's first, slower
+    inferences."""
     dataset = BopDataset(root)
     rows = []
-    for mode in ("detect", "detect + refine", f"track, detect every {detect_every}"):
+    for mode in modes:
         refine = None if mode == "detect" else "region"
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
         with_settings(estimator, settings)
         trackers: dict[int, Tracker] = {}
-        timings = []
+        timings, followed = [], []
 
-        def poses(frame, estimator=estimator, trackers=trackers, timings=timings, mode=mode):
-            if mode.startswith("track") and frame.scene_id not in trackers:
-                trackers[frame.scene_id] = Tracker(estimator, detect_every)
-            runner = trackers[frame.scene_id] if mode.startswith("track") else estimator
+        def poses(frame, estimator=estimator, trackers=trackers, timings=timings,
+                  followed=followed, mode=mode):  # fmt: skip
+            if mode == "track" and frame.scene_id not in trackers:
+                trackers[frame.scene_id] = Tracker(estimator, detect_every, follow)
+            runner = trackers[frame.scene_id] if mode == "track" else estimator
             detections = runner(read_image(frame.rgb_path), camera=frame.K)
             timings.append(sum(runner.last_timings.values()))
+            if mode == "track" and not runner.last_detected:
+                followed.append(timings[-1])
             return detections
 
         report = evaluate(dataset, poses)
+        label = f"track, detect every {detect_every}" if mode == "track" else mode
         rows.append(
-            {"mode": mode, **{k: 100 * v for k, v in report.mean.items()},
+            {"mode": label, **{k: 100 * v for k, v in report.mean.items()},
              "fps": 1e3 / float(np.mean(timings)), "frames": len(timings)}
+            | ({"followed_ms": float(np.median(followed))} if followed else {})
         )  # fmt: skip
     return rows
 

@@ -48,6 +48,10 @@ from .region import RegionRefiner, RegionSettings
 #: The histograms are retaken before the second step, as the detections' default
 #: (retakes before steps 1 and 3) implies for two steps; that came with that default and
 #: was not chosen for following on its own (seed-4 tracking with it: region_refine.md).
+#: Without it (one take per followed frame, cheaper) the seed-0 and seed-2 sequences
+#: scored the same on average (30.4 and 59.1% against 28.3 and 61.2%; a 14 px ring
+#: without it: 26.2 and 54.7%; benchmarks/results/follow_selection.md), but the test's
+#: box that moves 8 mm per frame was lost in one frame of six, so the retake stays.
 FOLLOW_SETTINGS = RegionSettings(
     scales=(1.0, 1.0), keypoint_weight=0.0, histogram_prior=0.0, histogram_refresh=(1,)
 )

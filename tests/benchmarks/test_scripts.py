@@ -95,12 +95,17 @@ def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_pa
         assert np.array_equal(cv2.imread(str(frame)), cv2.imread(str(again)))
 
 
-def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
-    sequence = tmp_path / "sequence"
-    render = ["synth", str(lmo_dir / "models"), str(sequence), "--n", "2", "--sequence", "2",
-              "--seed", "3", "--objects-per-image", "8-8", "--camera",
-              str(lmo_dir / "camera.json"), "--quiet"]  # fmt: skip
+def _rendered_sequence(root: Path, lmo_dir: Path, frames: int, objects: int) -> Path:
+    """``root``: one rendered sequence of ``frames`` frames of ``objects`` LM-O objects."""
+    render = ["synth", str(lmo_dir / "models"), str(root), "--n", str(frames), "--sequence",
+              str(frames), "--seed", "3", "--objects-per-image", f"{objects}-{objects}",
+              "--camera", str(lmo_dir / "camera.json"), "--quiet"]  # fmt: skip
     subprocess.run([*CLI, *render], check=True, capture_output=True, timeout=300)
+    return root
+
+
+def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
+    sequence = _rendered_sequence(tmp_path / "sequence", lmo_dir, frames=2, objects=8)
     model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0.onnx"
     run_script("region_selection.py", str(model), "--sequence", str(sequence), "--frames", "2",
                "--draws", "1", "--out", str(tmp_path), "--settings",
@@ -116,3 +121,16 @@ def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
         assert all(0 <= s[k] <= 100 for s in scores for k in ("add_s_01d", "5cm5deg"))
         assert (row["refine_ms_per_object"] is None) == (row["settings"] is None)
     assert (tmp_path / "region_selection.md").read_text().count("\n| ") == 1 + len(rows)
+
+
+def test_follow_selection_tracks_each_sequence_with_each_setting(tmp_path, lmo_dir):
+    sequence = _rendered_sequence(tmp_path / "sequence", lmo_dir, frames=3, objects=2)
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_int8.onnx"
+    run_script("follow_selection.py", str(model), "--sequence", str(sequence), "--detect-every",
+               "2", "--settings", '{"histogram_refresh": []}', "--out", str(tmp_path))  # fmt: skip
+    rows = json.loads((tmp_path / "follow_selection.json").read_text())["rows"]
+    assert [r["follow"]["histogram_refresh"] for r in rows] == [[1], []]
+    for row in rows:
+        assert row["frames"] == 3 and row["followed_ms"] > 0
+        assert all(0 <= row[k] <= 100 for k in ("add_s_01d", "proj_5px", "5cm5deg"))
+    assert (tmp_path / "follow_selection.md").read_text().count("\n| ") == 1 + len(rows)
