@@ -161,7 +161,9 @@ def main() -> None:
         rows[-1] |= cost(model, args.threads, args.runs, settings)
         for root in args.sequence:
             for row in sequence_scores(model, root, args.threads, args.detect_every, settings):
-                sequence_rows.append(key | {"sequence": str(root)} | row)
+                sequence_rows.append(
+                    key | {"sequence": str(root), "synth": synth_command(root)} | row
+                )
                 print(sequence_rows[-1], flush=True)
     lines = report_lines(rows, sequence_rows, args)
     data = {"val_blocks": rows, "sequence": sequence_rows, "threads": args.threads}
@@ -250,8 +252,10 @@ def synth_command(root: Path) -> str:
 def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]:
     """The markdown tables of region_refine.md."""
     models = " ".join(dict.fromkeys(r["model"] for r in rows))
-    sequence = "".join(f" --sequence {root}" for root in args.sequence)
-    sequence += f" --detect-every {args.detect_every}" if args.sequence else ""
+    # from the rows, so that appended runs keep the sequences of earlier ones
+    roots = list(dict.fromkeys(r["sequence"] for r in sequence_rows))
+    sequence = "".join(f" --sequence {root}" for root in roots)
+    sequence += f" --detect-every {args.detect_every}" if roots else ""
     runs = sorted({settings_flags(r) for r in rows})
     lines = [
         "# Region refinement and tracking",
@@ -293,7 +297,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
             "pnp and refine), image reading and scoring not included. The sequences were "
             "rendered with:",
             "",
-            *(f"- `{synth_command(root)}`" for root in args.sequence),
+            *(f"- `{command}`" for command in dict.fromkeys(r["synth"] for r in sequence_rows)),
             "",
             f"| sequence | model | CPU | mode | refine ({SETTINGS_HEADER}) | frames | recall "
             "| 2D proj 5 px | ADD(-S) 0.1 d | 5cm5deg | FPS |",
@@ -301,7 +305,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         ]
         for r in sequence_rows:
             lines.append(
-                f"| `{r.get('sequence', '/tmp/seq1')}` | `{r['model']}` | "
+                f"| `{r['sequence']}` | `{r['model']}` | "
                 f"{row_cpu(r)} | {r['mode']} | "
                 f"{settings_label(r)} | {r['frames']} | "
                 f"{r['recall']:.1f} | "
