@@ -9,9 +9,9 @@
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
   ADD(-S) (0.1 d), plain, with test-time augmentation and with region refinement (the
   contour sidecar shipped beside each model), must not regress by more than a small
-  margin below the measured figures; region refinement must raise the 2D rate. Five of
-  these frames are in the shipped model's training split (train_blocks): a regression
-  guard, not an accuracy figure.
+  margin below the measured figures (wider for INT8 on CPUs without VNNI); region
+  refinement must raise the 2D rate on this CPU. Five of these frames are in the shipped
+  model's training split (train_blocks): a regression guard, not an accuracy figure.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bislim6d.runtime.benchmark import machine_info
 from bislim6d.runtime.bop import BopDataset, read_scene
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.evaluation import evaluate, read_targets
@@ -49,6 +50,20 @@ REFINED_RATES = {  # measured with refine="region" on the same frames
     "bislim6d_lmo_lite0_int8": {"proj_5px": 0.797, "add_s_01d": 0.481},
 }
 MARGIN = 0.05
+#: INT8 arithmetic depends on the CPU: without VNNI (AVX2 alone) onnxruntime's u8s8 dot
+#: products saturate, and a Lite0 INT8 file lost 4.2 points of val_blocks ADD(-S) against
+#: fp32 on an AMD EPYC where it lost none on a VNNI Xeon (models/README.md). The INT8
+#: figures above were measured on a VNNI Xeon; on other CPUs their margin is wider.
+INT8_AS_MEASURED = any(isa in machine_info()["isa"] for isa in ("avx512_vnni", "avx_vnni"))
+INT8_OTHER_CPU_MARGIN = 0.15
+
+
+def _margin(model: Path, margin: float) -> float:
+    """``margin`` below a measured figure of ``model``, widened for INT8 on CPUs unlike the
+    one that measured it."""
+    if model.stem.endswith("_int8") and not INT8_AS_MEASURED:
+        return max(margin, INT8_OTHER_CPU_MARGIN)
+    return margin
 
 
 def test_a_model_is_shipped() -> None:
@@ -76,7 +91,7 @@ def _example_localisation_rate(estimator: PoseEstimator) -> float:
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
 def test_objects_located_on_the_example_images(model: Path) -> None:
     rate = _example_localisation_rate(PoseEstimator(model))
-    assert rate >= EXAMPLE_RATE[model.stem] - EXAMPLE_MARGIN, rate
+    assert rate >= EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN), rate
 
 
 def _val_rates(lmo_dir: Path, estimator: PoseEstimator) -> dict[str, float]:
@@ -97,12 +112,13 @@ def test_accuracy_on_real_val_images_has_not_regressed(
 ) -> None:
     rates = _val_rates(lmo_dir, PoseEstimator(model, tta=tta))
     for criterion, expected in VAL_RATES[model.stem, tta].items():
-        assert rates[criterion] >= expected - MARGIN, (criterion, rates)
+        assert rates[criterion] >= expected - _margin(model, MARGIN), (criterion, rates)
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
 def test_region_refinement_on_real_val_images(model: Path, lmo_dir: Path) -> None:
     refined = _val_rates(lmo_dir, PoseEstimator(model, refine="region"))
     for criterion, expected in REFINED_RATES[model.stem].items():
-        assert refined[criterion] >= expected - MARGIN, (criterion, refined)
-    assert refined["proj_5px"] > VAL_RATES[model.stem, False]["proj_5px"]
+        assert refined[criterion] >= expected - _margin(model, MARGIN), (criterion, refined)
+    plain = _val_rates(lmo_dir, PoseEstimator(model))
+    assert refined["proj_5px"] > plain["proj_5px"]
