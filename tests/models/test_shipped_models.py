@@ -51,9 +51,9 @@ REFINED_RATES = {  # measured with refine="region" on the same frames
 }
 MARGIN = 0.05
 #: INT8 arithmetic depends on the CPU: without VNNI (AVX2 alone) onnxruntime's u8s8 dot
-#: products saturate, and a Lite0 INT8 file lost 4.2 points of val_blocks ADD(-S) against
-#: fp32 on an AMD EPYC where it lost none on a VNNI Xeon (models/README.md). The INT8
-#: figures above were measured on a VNNI Xeon; on other CPUs their margin is wider.
+#: products saturate. The Lite0 chain's INT8 file lost 4.2 points of val_blocks ADD(-S)
+#: against fp32 on an AMD EPYC; its retrain lost none on a VNNI Xeon (models/README.md).
+#: The INT8 figures above were measured on a VNNI Xeon; on other CPUs their margin is wider.
 INT8_AS_MEASURED = any(isa in machine_info()["isa"] for isa in ("avx512_vnni", "avx_vnni"))
 INT8_OTHER_CPU_MARGIN = 0.15
 
