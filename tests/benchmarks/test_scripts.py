@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from bislim6d.export.nn.model import NETWORKS
+from bislim6d.runtime.estimator import PoseEstimator
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
 #: The bislim6d command of this interpreter (the CI's venv puts none on PATH).
@@ -134,3 +135,16 @@ def test_follow_selection_tracks_each_sequence_with_each_setting(tmp_path, lmo_d
         assert row["frames"] == 3 and row["followed_ms"] > 0
         assert all(0 <= row[k] <= 100 for k in ("add_s_01d", "proj_5px", "5cm5deg"))
     assert (tmp_path / "follow_selection.md").read_text().count("\n| ") == 1 + len(rows)
+
+
+def test_nano_model_reads_the_formerly_shipped_files_from_git(tmp_path):
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from _common import nano_model
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    fp32, int8 = nano_model(tmp_path), nano_model(tmp_path, int8=True)
+    for path in (fp32, int8):
+        spec = PoseEstimator(path).spec
+        assert spec.obj_ids == [1, 5, 6, 8, 9, 10, 11, 12] and spec.direct_pose is None
+    assert int8.stat().st_size < fp32.stat().st_size / 2  # the INT8 file, not a copy
