@@ -53,7 +53,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args()
     choices = [FOLLOW_SETTINGS] + [follow_settings(o) for o in args.settings]
-    rows = []
+    rows, labels = [], []
     for follow in choices:
         for root in args.sequence:
             (row,) = sequence_scores(
@@ -61,7 +61,8 @@ def main() -> None:
                 follow, modes=("track",),
             )  # fmt: skip
             rows.append({"follow": asdict(follow), "sequence": str(root), **row})
-            print(label(follow), root, row, flush=True)
+            labels.append(label(follow))
+            print(labels[-1], root, row, flush=True)
     model = os.path.relpath(args.model.resolve(), REPO)
     flags = "".join(f" --sequence {root}" for root in args.sequence)
     flags += "".join(f" --settings '{json.dumps(o)}'" for o in args.settings)
@@ -78,12 +79,10 @@ def main() -> None:
         "| follow | sequence | ADD(-S) 0.1 d | 2D proj 5 px | 5cm5deg | followed ms | FPS |",
         "|---|---|---:|---:|---:|---:|---:|",
     ]
-    for row in rows:
-        follow = RegionSettings(**{k: tuple(v) if isinstance(v, list) else v
-                                   for k, v in row["follow"].items()})  # fmt: skip
+    for row, follow_label in zip(rows, labels, strict=True):
         followed = row.get("followed_ms", float("nan"))
         lines.append(
-            f"| {label(follow)} | `{row['sequence']}` | {row['add_s_01d']:.1f} | "
+            f"| {follow_label} | `{row['sequence']}` | {row['add_s_01d']:.1f} | "
             f"{row['proj_5px']:.1f} | {row['5cm5deg']:.1f} | {followed:.1f} | {row['fps']:.1f} |"
         )
     data = {"model": model, "cpu": cpu_label(), "threads": args.threads, "rows": rows}

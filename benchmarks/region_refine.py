@@ -160,10 +160,9 @@ def main() -> None:
             print(rows[-1], flush=True)
         rows[-1] |= cost(model, args.threads, args.runs, settings)
         for root in args.sequence:
+            rendered = {"sequence": str(root), "synth": synth_command(root)}
             for row in sequence_scores(model, root, args.threads, args.detect_every, settings):
-                sequence_rows.append(
-                    key | {"sequence": str(root), "synth": synth_command(root)} | row
-                )
+                sequence_rows.append(key | rendered | row)
                 print(sequence_rows[-1], flush=True)
     lines = report_lines(rows, sequence_rows, args)
     data = {"val_blocks": rows, "sequence": sequence_rows, "threads": args.threads}
