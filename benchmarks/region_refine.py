@@ -17,11 +17,13 @@ per segment, one Gauss-Newton step each), ``--keypoint-weight`` the weight of th
 detections' keypoints, ``--histogram-prior`` the histograms' prior count and
 ``--histogram-refresh`` the steps before which they are taken afresh (defaults:
 RegionSettings'; settings are chosen by ``region_selection.py``); ``--append`` keeps the
-rows of other models or settings. Writes benchmarks/results/region_refine.{md,json}.
+rows of other models or settings; ``--sequences-only`` skips 1 and 2, for models that
+trained on val_blocks. Writes benchmarks/results/region_refine.{md,json}.
 
 Usage: python benchmarks/region_refine.py MODEL [MODEL ...] [--sequence DIR ...]
     [--detect-every 10] [--threads 2] [--runs 50] [--scales 2,1,1,1,1]
     [--keypoint-weight 0] [--histogram-prior 0] [--histogram-refresh 3] [--append]
+    [--sequences-only]
 """
 
 from __future__ import annotations
@@ -143,6 +145,8 @@ def main() -> None:
                         default=RegionSettings().histogram_refresh,
                         help="comma-separated steps; '' for none")  # fmt: skip
     parser.add_argument("--append", action="store_true", help="keep other rows")
+    parser.add_argument("--sequences-only", action="store_true",
+                        help="no val_blocks rows (for models trained on val_blocks)")  # fmt: skip
     args = parser.parse_args()
     names = [os.path.relpath(model.resolve(), REPO) for model in args.models]
     chosen = {name: getattr(args, name) for name in
@@ -153,12 +157,8 @@ def main() -> None:
     keys = [{"model": name, "cpu": cpu_label(), **recorded} for name in names]
     rows, sequence_rows = earlier_rows(keys) if args.append else ([], [])
     for model, key in zip(args.models, keys, strict=True):
-        for refine in (None, "region"):
-            estimator = PoseEstimator(model, threads=args.threads, max_per_class=1, refine=refine)
-            scores = val_blocks_scores(with_settings(estimator, settings))
-            rows.append(key | {"refine": refine or "none"} | scores)
-            print(rows[-1], flush=True)
-        rows[-1] |= cost(model, args.threads, args.runs, settings)
+        if not args.sequences_only:
+            rows += val_blocks_rows(model, key, args.threads, args.runs, settings)
         for root in args.sequence:
             rendered = {"sequence": str(root), "synth": synth_command(root)}
             for row in sequence_scores(model, root, args.threads, args.detect_every, settings):
@@ -167,6 +167,21 @@ def main() -> None:
     lines = report_lines(rows, sequence_rows, args)
     data = {"val_blocks": rows, "sequence": sequence_rows, "threads": args.threads}
     write_results("region_refine", data, lines)
+
+
+def val_blocks_rows(
+    model: Path, key: dict, threads: int, runs: int, settings: RegionSettings
+) -> list[dict]:
+    """The model's val_blocks rows (``key`` and its scores) without and with refinement,
+    the second with its ``cost``."""
+    rows = []
+    for refine in (None, "region"):
+        estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
+        scores = val_blocks_scores(with_settings(estimator, settings))
+        rows.append(key | {"refine": refine or "none"} | scores)
+        print(rows[-1], flush=True)
+    rows[-1] |= cost(model, threads, runs, settings)
+    return rows
 
 
 def steps_list(text: str) -> tuple[int, ...]:
@@ -256,6 +271,18 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
     sequence = "".join(f" --sequence {root}" for root in roots)
     sequence += f" --detect-every {args.detect_every}" if roots else ""
     runs = sorted({settings_flags(r) for r in rows})
+    sequences_only = [r for r in sequence_rows if r["model"] not in models.split()]
+    sequences_only_lines = []
+    if sequences_only:  # models run with --sequences-only, on their own sequences
+        only_models = " ".join(dict.fromkeys(r["model"] for r in sequences_only))
+        only_roots = "".join(
+            f" --sequence {root}" for root in dict.fromkeys(r["sequence"] for r in sequences_only)
+        )
+        sequences_only_lines.append(
+            f"Sequences only (models trained on val_blocks): `python benchmarks/region_refine.py "
+            f"{only_models}{only_roots} --detect-every {args.detect_every} --threads "
+            f"{args.threads} --sequences-only --append`."
+        )
     lines = [
         "# Region refinement and tracking",
         "",
@@ -269,6 +296,7 @@ def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]
         f" for each SETTINGS of: `{'`; `'.join(runs)}`. Tracked frames follow with steps "
         f"{steps(list(FOLLOW_SETTINGS.scales))}, no keypoints (the network did not run) and "
         f"histogram prior {FOLLOW_SETTINGS.histogram_prior:g} whatever the settings are.",
+        *sequences_only_lines,
         "",
         "CPU: each row's; the INT8 file computes differently on CPUs with and without VNNI, "
         "and every ms depends on the CPU.",
