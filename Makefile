@@ -6,7 +6,7 @@
 PYTHON ?= python3
 RUNTIME_VENV := .venv-runtime
 FULL_VENV := .venv
-DEMO_MODEL := models/bislim6d_lmo_lite0_int8.onnx
+DEMO_MODEL := models/bislim6d_lmo_lite0_dev100_int8.onnx
 WHEEL_DIR := dist
 
 .PHONY: demo test lint runtime-env full-env wheel wheel-check clean

@@ -26,7 +26,7 @@ import importlib.util, sys
 sys.exit('torch is installed with the runtime' if importlib.util.find_spec('torch') else 0)"
 runtime/bin/bislim6d --help >help.txt
 grep -q "^  train " help.txt # listed, though its extra is missing
-runtime/bin/bislim6d predict "$repo/models/bislim6d_lmo_lite0_int8.onnx" \
+runtime/bin/bislim6d predict "$repo/models/bislim6d_lmo_lite0_dev100_int8.onnx" \
     "$repo/examples/lmo_synth/test/000000/rgb" --out predict --no-save-images
 rows=$(($(wc -l <predict/results_bop.csv) - 1))
 [ "$rows" -gt 0 ] || { echo "wheel check: predict wrote no detections" >&2; exit 1; }

@@ -31,7 +31,8 @@ from bislim6d.runtime.image import read_image
 from bislim6d.runtime.openvino_backend import openvino_available
 
 SHIPPED = tuple(
-    REPO / "models" / f"{name}.onnx" for name in ("bislim6d_lmo_lite0", "bislim6d_lmo_lite0_int8")
+    REPO / "models" / f"{name}.onnx"
+    for name in ("bislim6d_lmo_lite0_dev100", "bislim6d_lmo_lite0_dev100_int8")
 )
 
 

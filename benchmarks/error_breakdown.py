@@ -77,7 +77,7 @@ def summarise(rows: list[dict]) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "model", nargs="?", type=Path, default=REPO / "models/bislim6d_lmo_lite0.onnx"
+        "model", nargs="?", type=Path, default=REPO / "models/bislim6d_lmo_lite0_dev100.onnx"
     )
     parser.add_argument("--lmo", type=Path, default=SHARED / "data" / "lmo")
     parser.add_argument("--conf", type=float, default=DEFAULT_CONF)

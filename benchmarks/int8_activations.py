@@ -36,7 +36,7 @@ from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.model import session_options
 
-SHIPPED = REPO / "models" / "bislim6d_lmo_lite0.onnx"  # only its classes and input size
+SHIPPED = REPO / "models" / "bislim6d_lmo_lite0_dev100.onnx"  # only its classes and input size
 
 
 def export_variant(

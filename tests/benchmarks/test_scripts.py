@@ -60,7 +60,7 @@ def test_speed_quick_writes_a_table(tmp_path):
 
 
 def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
-    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0.onnx"
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100.onnx"
     args = ["--lmo", str(lmo_dir), "--frames", "3", "--out", str(tmp_path)]
     run_script("error_breakdown.py", str(model), *args)
     record = json.loads((tmp_path / "error_breakdown.json").read_text())
@@ -107,7 +107,7 @@ def _rendered_sequence(root: Path, lmo_dir: Path, frames: int, objects: int) -> 
 
 def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
     sequence = _rendered_sequence(tmp_path / "sequence", lmo_dir, frames=2, objects=8)
-    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0.onnx"
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100.onnx"
     run_script("region_selection.py", str(model), "--sequence", str(sequence), "--frames", "2",
                "--draws", "1", "--out", str(tmp_path), "--settings",
                '{"histogram_prior": 0, "histogram_refresh": []}')  # fmt: skip
@@ -126,7 +126,7 @@ def test_region_selection_scores_each_setting_on_each_set(tmp_path, lmo_dir):
 
 def test_follow_selection_tracks_each_sequence_with_each_setting(tmp_path, lmo_dir):
     sequence = _rendered_sequence(tmp_path / "sequence", lmo_dir, frames=3, objects=2)
-    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_int8.onnx"
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100_int8.onnx"
     run_script("follow_selection.py", str(model), "--sequence", str(sequence), "--detect-every",
                "2", "--settings", '{"histogram_refresh": []}', "--out", str(tmp_path))  # fmt: skip
     rows = json.loads((tmp_path / "follow_selection.json").read_text())["rows"]

@@ -10,8 +10,8 @@
   ADD(-S) (0.1 d), plain, with test-time augmentation and with region refinement (the
   contour sidecar shipped beside each model), must not regress by more than a small
   margin below the measured figures (wider for INT8 on CPUs without VNNI); region
-  refinement must raise the 2D rate on this CPU. Five of these frames are in the shipped
-  model's training split (train_blocks): a regression guard, not an accuracy figure.
+  refinement must raise the 2D rate on this CPU. The shipped model was trained on these
+  frames (its last stage on all 100 dev frames): a regression guard, not an accuracy figure.
 """
 
 from __future__ import annotations
@@ -36,18 +36,21 @@ MIN_VISIB = 0.5
 CENTROID_PX = 10.0
 
 # Measured figures (models/README.md) and the regression margins below them.
-EXAMPLE_RATE = {"bislim6d_lmo_lite0": 0.6875, "bislim6d_lmo_lite0_int8": 0.6875}  # of 16
+EXAMPLE_RATE = {  # of 16
+    "bislim6d_lmo_lite0_dev100": 0.6875,
+    "bislim6d_lmo_lite0_dev100_int8": 0.6875,
+}
 EXAMPLE_MARGIN = 0.1
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {  # (model, tta) -> measured rates
-    ("bislim6d_lmo_lite0", False): {"proj_5px": 0.683, "add_s_01d": 0.373},
-    ("bislim6d_lmo_lite0", True): {"proj_5px": 0.769, "add_s_01d": 0.372},
-    ("bislim6d_lmo_lite0_int8", False): {"proj_5px": 0.722, "add_s_01d": 0.338},
-    ("bislim6d_lmo_lite0_int8", True): {"proj_5px": 0.751, "add_s_01d": 0.373},
+    ("bislim6d_lmo_lite0_dev100", False): {"proj_5px": 0.721, "add_s_01d": 0.327},
+    ("bislim6d_lmo_lite0_dev100", True): {"proj_5px": 0.773, "add_s_01d": 0.394},
+    ("bislim6d_lmo_lite0_dev100_int8", False): {"proj_5px": 0.733, "add_s_01d": 0.327},
+    ("bislim6d_lmo_lite0_dev100_int8", True): {"proj_5px": 0.769, "add_s_01d": 0.404},
 }
 REFINED_RATES = {  # measured with refine="region" on the same frames
-    "bislim6d_lmo_lite0": {"proj_5px": 0.744, "add_s_01d": 0.468},
-    "bislim6d_lmo_lite0_int8": {"proj_5px": 0.797, "add_s_01d": 0.481},
+    "bislim6d_lmo_lite0_dev100": {"proj_5px": 0.825, "add_s_01d": 0.498},
+    "bislim6d_lmo_lite0_dev100_int8": {"proj_5px": 0.836, "add_s_01d": 0.479},
 }
 MARGIN = 0.05
 #: INT8 arithmetic depends on the CPU: without VNNI (AVX2 alone) onnxruntime's u8s8 dot

@@ -19,7 +19,7 @@ from bislim6d.runtime.model import load_model
 from .helpers import constant_model, make_spec
 
 REPO = Path(__file__).resolve().parents[2]
-SHIPPED = REPO / "models" / "bislim6d_lmo_lite0.onnx"
+SHIPPED = REPO / "models" / "bislim6d_lmo_lite0_dev100.onnx"
 EXAMPLES = REPO / "examples" / "lmo_synth" / "test" / "000000"
 
 
