@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -94,6 +95,31 @@ def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_pa
     for frame in frames:
         again = second / "train_pbr" / "000000" / "rgb" / frame.name
         assert np.array_equal(cv2.imread(str(frame)), cv2.imread(str(again)))
+
+
+def test_region_refine_reproduces_sequence_only_models_apart():
+    """A model with sequence rows but no val_blocks rows (it trained on val_blocks) gets
+    its own reproduce line, with --sequences-only; the others are not in it."""
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from region_refine import report_lines
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    settings = {"scales": [1.0], "keypoint_weight": 0.1, "histogram_prior": 0.5,
+                "histogram_refresh": [1]}  # fmt: skip
+    rates = {"recall": 90.0, "proj_5px": 20.0, "add_s_01d": 10.0, "5cm5deg": 5.0}
+    val_row = {"model": "a.onnx", "refine": "none", **settings, **rates,
+               "median_depth_pct": 3.0, "median_rot_deg": 9.0}  # fmt: skip
+    sequence_rows = [
+        {"model": model, "sequence": root, "synth": "bislim6d synth ...", "mode": "detect",
+         "frames": 30, "fps": 40.0, **settings, **rates}
+        for model, root in (("a.onnx", "/s1"), ("b.onnx", "/s2"))
+    ]  # fmt: skip
+    args = argparse.Namespace(detect_every=10, threads=2, runs=50)
+    lines = report_lines([val_row], sequence_rows, args)
+    only = [line for line in lines if "--sequences-only" in line]
+    assert len(only) == 1 and "b.onnx --sequence /s2 --detect-every 10" in only[0]
+    assert "a.onnx" not in only[0] and "/s1" not in only[0]
 
 
 def _rendered_sequence(root: Path, lmo_dir: Path, frames: int, objects: int) -> Path:
