@@ -43,14 +43,14 @@ EXAMPLE_RATE = {  # of 16
 EXAMPLE_MARGIN = 0.1
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {  # (model, tta) -> measured rates
-    ("bislim6d_lmo_lite0_dev100", False): {"proj_5px": 0.721, "add_s_01d": 0.327},
-    ("bislim6d_lmo_lite0_dev100", True): {"proj_5px": 0.773, "add_s_01d": 0.394},
-    ("bislim6d_lmo_lite0_dev100_int8", False): {"proj_5px": 0.733, "add_s_01d": 0.327},
-    ("bislim6d_lmo_lite0_dev100_int8", True): {"proj_5px": 0.769, "add_s_01d": 0.404},
+    ("bislim6d_lmo_lite0_dev100", False): {"proj_5px": 0.792, "add_s_01d": 0.434},
+    ("bislim6d_lmo_lite0_dev100", True): {"proj_5px": 0.85, "add_s_01d": 0.421},
+    ("bislim6d_lmo_lite0_dev100_int8", False): {"proj_5px": 0.79, "add_s_01d": 0.39},
+    ("bislim6d_lmo_lite0_dev100_int8", True): {"proj_5px": 0.85, "add_s_01d": 0.445},
 }
 REFINED_RATES = {  # measured with refine="region" on the same frames
-    "bislim6d_lmo_lite0_dev100": {"proj_5px": 0.825, "add_s_01d": 0.498},
-    "bislim6d_lmo_lite0_dev100_int8": {"proj_5px": 0.836, "add_s_01d": 0.479},
+    "bislim6d_lmo_lite0_dev100": {"proj_5px": 0.844, "add_s_01d": 0.487},
+    "bislim6d_lmo_lite0_dev100_int8": {"proj_5px": 0.833, "add_s_01d": 0.459},
 }
 MARGIN = 0.05
 #: INT8 arithmetic depends on the CPU: without VNNI (AVX2 alone) onnxruntime's u8s8 dot
