@@ -1,19 +1,23 @@
-"""Training step time with channels_last (NHWC) against contiguous (NCHW) activations.
+"""Training step time under each value of one setting: by default channels_last (NHWC)
+against contiguous (NCHW) activations (``schedule.memory_format``); with ``--compare
+schedule.amp=off,bf16`` fp32 against bf16 autocast, and so on.
 
 Trains each given config with the real CLI (``bislim6d train CONFIG --no-val``) for a
-few short epochs, once per ``schedule.memory_format``, in alternating rounds, and reads
-the last epoch's wall seconds from log.csv (the first epoch warms up), so data loading,
-augmentation, forward, backward and the optimiser step are all counted. Writes
-``benchmarks/results/train_layout.{md,json}``.
+few short epochs, once per value, in alternating rounds, and reads the last epoch's wall
+seconds from log.csv (the first epoch warms up), so data loading, augmentation, forward,
+backward and the optimiser step are all counted. Writes
+``benchmarks/results/NAME.{md,json}`` (NAME: ``--name``, default train_layout).
 
 Usage: python benchmarks/train_layout.py CONFIG [CONFIG ...] [--epochs 2]
        [--epoch-size 64] [--rounds 2] [--threads 2] [--set KEY=VALUE ...]
+       [--compare KEY=VALUE,VALUE ...] [--name NAME]
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import re
 import shutil
 import statistics
 import subprocess
@@ -23,17 +27,29 @@ from pathlib import Path
 
 from _common import cpu_label, write_results
 
-from bislim6d.export.config import MEMORY_FORMATS, load_config
+from bislim6d.export.config import load_config
 from bislim6d.runtime.benchmark import machine_info
 
+#: NCHW first: the reference the NHWC layout is measured against
+DEFAULT_COMPARE = "schedule.memory_format=contiguous,channels_last"
 
-def epoch_seconds(config: Path, memory_format: str, out: Path, args: argparse.Namespace) -> float:
-    """Wall seconds of the last epoch of one short run of ``config``."""
+
+def compared(spec: str) -> tuple[str, list[str]]:
+    """``KEY=V1,V2,...`` -> (KEY, [V1, V2, ...]); the first value is the reference."""
+    key, _, values = spec.partition("=")
+    if not key or len(values.split(",")) < 2:
+        raise SystemExit(f"--compare {spec!r}: expected KEY=VALUE,VALUE[,...]")
+    return key, values.split(",")
+
+
+def epoch_seconds(config: Path, value: str, out: Path, args: argparse.Namespace) -> float:
+    """Wall seconds of the last epoch of one short run of ``config`` with the compared
+    setting at ``value``."""
     settings = {
         "schedule.epochs": args.epochs,
         "schedule.epoch_size": args.epoch_size,
         "schedule.threads": args.threads,
-        "schedule.memory_format": memory_format,
+        args.key: value,
     }
     command = [str(Path(sys.executable).parent / "bislim6d"), "train", str(config)]
     command += ["--out", str(out), "--no-val"]
@@ -47,24 +63,25 @@ def epoch_seconds(config: Path, memory_format: str, out: Path, args: argparse.Na
 
 
 def timed_rows(args: argparse.Namespace, work: Path) -> list[dict]:
-    """One row per (config, memory format): median last-epoch seconds over the rounds."""
+    """One row per (config, value): median last-epoch seconds over the rounds."""
     seconds: dict[tuple[str, str], list[float]] = {}
     for round_index in range(args.rounds):
         for config in args.configs:
-            for memory_format in MEMORY_FORMATS:
-                out = work / f"{config.stem}_{memory_format}_{round_index}"
-                key = (str(config), memory_format)
-                seconds.setdefault(key, []).append(epoch_seconds(config, memory_format, out, args))
+            for index, value in enumerate(args.values):
+                out = work / f"{config.stem}_{index}_{round_index}"
+                seconds.setdefault((str(config), value), []).append(
+                    epoch_seconds(config, value, out, args)
+                )
                 shutil.rmtree(out, ignore_errors=True)
     return [
         {
             "config": config,
-            "memory_format": memory_format,
+            args.key: value,
             "epoch_seconds": values,
             "median_epoch_seconds": statistics.median(values),
             "seconds_per_step": statistics.median(values) / steps_per_epoch(config, args),
         }
-        for (config, memory_format), values in seconds.items()
+        for (config, value), values in seconds.items()
     ]
 
 
@@ -73,11 +90,22 @@ def steps_per_epoch(config: str, args: argparse.Namespace) -> int:
     return args.epoch_size // load_config(config, tuple(args.set)).schedule.batch_size
 
 
+def shell_word(text: str) -> str:
+    """``text`` as one word of a shell command: double-quoted where it holds anything
+    beyond letters, digits and ``_.,=/:-`` (e.g. YAML's quotes in ``schedule.amp='off'``)."""
+    return text if re.fullmatch(r"[\w.,=/:-]+", text) else f'"{text}"'
+
+
 def markdown(rows: list[dict], args: argparse.Namespace) -> list[str]:
-    extra = "".join(f" --set {s}" for s in args.set)
+    extra = "".join(f" --set {shell_word(s)}" for s in args.set)
+    if args.compare != DEFAULT_COMPARE:
+        extra += f" --compare {shell_word(args.compare)}"
+    if args.name != "train_layout":
+        extra += f" --name {args.name}"
     configs = " ".join(str(c) for c in args.configs)
+    reference = args.values[0]
     lines = [
-        f"# Training step time by memory layout ({cpu_label()}, {args.threads} threads)",
+        f"# Training step time by {args.key} ({cpu_label()}, {args.threads} threads)",
         "",
         f"`python benchmarks/train_layout.py {configs} --epochs {args.epochs} "
         f"--epoch-size {args.epoch_size} --rounds {args.rounds} --threads {args.threads}"
@@ -85,16 +113,16 @@ def markdown(rows: list[dict], args: argparse.Namespace) -> list[str]:
         f"{args.epochs} epochs of {args.epoch_size} samples (data loading included), "
         f"median of {args.rounds} alternating rounds.",
         "",
-        "| config | memory format | s / epoch | s / step | vs contiguous |",
+        f"| config | {args.key} | s / epoch | s / step | vs {reference} |",
         "|---|---|---:|---:|---:|",
     ]
-    contiguous = {
-        r["config"]: r["median_epoch_seconds"] for r in rows if r["memory_format"] == "contiguous"
+    reference_seconds = {
+        r["config"]: r["median_epoch_seconds"] for r in rows if r[args.key] == reference
     }
     for r in rows:
-        speedup = contiguous[r["config"]] / r["median_epoch_seconds"]
+        speedup = reference_seconds[r["config"]] / r["median_epoch_seconds"]
         lines.append(
-            f"| `{r['config']}` | {r['memory_format']} | {r['median_epoch_seconds']:.1f} | "
+            f"| `{r['config']}` | {r[args.key]} | {r['median_epoch_seconds']:.1f} | "
             f"{r['seconds_per_step']:.2f} | {speedup:.2f}x |"
         )
     return lines
@@ -108,7 +136,14 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--set", action="append", default=[], help="extra config override")
+    parser.add_argument(
+        "--compare",
+        default=DEFAULT_COMPARE,
+        help="KEY=VALUE,VALUE[,...]: the setting timed at each value, the first the reference",
+    )
+    parser.add_argument("--name", default="train_layout", help="results file name")
     args = parser.parse_args()
+    args.key, args.values = compared(args.compare)
     work = Path(tempfile.mkdtemp(prefix="bislim6d_layout_"))
     try:
         rows = timed_rows(args, work)
@@ -116,7 +151,7 @@ def main() -> None:
         shutil.rmtree(work, ignore_errors=True)
     settings = {**vars(args), "configs": [str(c) for c in args.configs]}
     data = {"settings": settings, "machine": machine_info(), "rows": rows}
-    write_results("train_layout", data, markdown(rows, args))
+    write_results(args.name, data, markdown(rows, args))
 
 
 if __name__ == "__main__":

@@ -99,8 +99,10 @@ def autocast_dtype(amp: str, device: torch.device) -> torch.dtype | None:
     """The autocast dtype of ``schedule.amp`` on ``device``; None: full fp32.
 
     ``auto`` takes bf16 where the hardware runs it fast (CUDA with bf16, CPUs with AMX);
-    elsewhere (e.g. AVX2-only CPUs, where bf16 convolutions are emulated and several
-    times slower) it stays in fp32. ``fp16`` (CUDA only) trains with a gradient scaler.
+    elsewhere it stays in fp32: on AVX2-only CPUs bf16 convolutions are emulated and
+    several times slower, and with AVX512-BF16 but no AMX (a 2-core AMD EPYC) bf16 steps
+    were no faster (benchmarks/results/train_amp_zen5.md). ``fp16`` (CUDA only) trains
+    with a gradient scaler.
     """
     if amp == "off":
         return None

@@ -122,6 +122,27 @@ def test_region_refine_reproduces_sequence_only_models_apart():
     assert "a.onnx" not in only[0] and "/s1" not in only[0]
 
 
+def test_train_layout_compares_any_setting_against_its_first_value():
+    """--compare KEY=V1,V2: speed-ups are against V1, and the reproduce line quotes the
+    YAML quotes that keep ``off`` a word (unquoted, YAML reads it as false)."""
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from train_layout import compared, markdown
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    key, values = compared("schedule.amp='off','bf16'")
+    assert (key, values) == ("schedule.amp", ["'off'", "'bf16'"])
+    args = argparse.Namespace(configs=["c.yaml"], epochs=2, epoch_size=64, rounds=2, threads=2,
+                              set=[], compare="schedule.amp='off','bf16'", name="train_amp",
+                              key=key, values=values)  # fmt: skip
+    seconds = dict(zip(values, (20.0, 10.0), strict=True))
+    rows = [{"config": "c.yaml", key: value, "median_epoch_seconds": seconds[value],
+             "seconds_per_step": seconds[value] / 8} for value in values]  # fmt: skip
+    lines = markdown(rows, args)
+    assert "--compare \"schedule.amp='off','bf16'\" --name train_amp`" in lines[2]
+    assert lines[-2].endswith("| 1.00x |") and lines[-1].endswith("| 2.00x |")
+
+
 def _rendered_sequence(root: Path, lmo_dir: Path, frames: int, objects: int) -> Path:
     """``root``: one rendered sequence of ``frames`` frames of ``objects`` LM-O objects."""
     render = ["synth", str(lmo_dir / "models"), str(root), "--n", str(frames), "--sequence",
