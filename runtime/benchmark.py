@@ -87,6 +87,12 @@ class BenchmarkResult:
             lines.append(f"{stage:<12}{s['median']:>11.3f}{s['p90']:>9.3f}")
         fps_of = self.settings.get("fps_of", "median")
         lines.append(f"FPS (1000 / {fps_of} total): {self.fps:.1f} over {self.runs} runs")
+        if "refine_ms_per_object" in self.settings:
+            frames = "followed frames" if self.settings.get("mode") == "tracking" else "frames"
+            lines.append(
+                f"refine: {self.settings['refine_ms_per_object']:.2f} ms per object (median over "
+                f"the {frames}, {self.settings['refined_per_frame']:.1f} objects per frame)"
+            )
         if self.settings.get("mode") == "tracking":
             lines.append(
                 f"tracking: the network ran on {self.settings['detected_frames']} of "
@@ -157,13 +163,19 @@ def benchmark_estimator(
     pass per shift.
     """
 
+    counts = []
+
     def run(i: int) -> dict[str, float]:
-        estimator(images[i % len(images)])
+        counts.append(len(estimator(images[i % len(images)])))
         return dict(estimator.last_timings)
 
     passes = len(estimator.shifts)
-    settings = _pipeline_settings(estimator, images)
-    result = summarize(_time(run, warmup, runs), settings)
+    timings = _time(run, warmup, runs)
+    settings = {
+        **_pipeline_settings(estimator, images),
+        **_refine_settings(timings, counts[warmup:]),
+    }
+    result = summarize(timings, settings)
     result.gflops = None if gflops is None else gflops * passes
     result.peak_gflops = peak
     return result
@@ -179,21 +191,41 @@ def benchmark_tracker(
     frames do, and the mean is what a sequence costs per frame (the median would be a
     followed frame's).
     """
-    detected = []
+    detected, counts = [], []
 
     def run(i: int) -> dict[str, float]:
-        tracker(images[i % len(images)])
+        counts.append(len(tracker(images[i % len(images)])))
         detected.append(tracker.last_detected)
         return dict(tracker.last_timings)
 
     timings = _time(run, warmup, runs)
+    followed = [not d for d in detected[warmup:]]
     settings = {
         **_pipeline_settings(tracker.estimator, images),
+        **_refine_settings(
+            [t for t, f in zip(timings, followed, strict=True) if f],
+            [n for n, f in zip(counts[warmup:], followed, strict=True) if f],
+        ),
         "mode": "tracking",
         "detect_every": tracker.detect_every,
         "detected_frames": int(sum(detected[warmup:])),
     }
     return summarize(timings, settings, fps_of="mean")
+
+
+def _refine_settings(timings: list[dict[str, float]], counts: list[int]) -> dict:
+    """What region refinement cost per object: the median over the timed frames with
+    objects of refine ms / objects refined (``refine_ms_per_object``), and the mean
+    objects per frame (``refined_per_frame``); nothing without a refine stage."""
+    per_object = [
+        t["refine"] / n for t, n in zip(timings, counts, strict=True) if n and "refine" in t
+    ]
+    if not per_object:
+        return {}
+    return {
+        "refine_ms_per_object": float(np.median(per_object)),
+        "refined_per_frame": float(np.mean(counts)),
+    }
 
 
 def _pipeline_settings(estimator: PoseEstimator, images: list[np.ndarray]) -> dict:

@@ -192,10 +192,29 @@ def test_benchmark_track_times_the_sequence_by_its_mean_frame(sequence):
     assert report["settings"]["mode"] == "tracking" and report["settings"]["refine"] == "region"
     assert report["settings"]["detected_frames"] == FRAMES // 2
     assert report["fps"] == pytest.approx(1000 / report["stages_ms"]["total"]["mean"])
+    assert report["settings"]["refined_per_frame"] == 1.0  # the one box, on followed frames
+    assert report["settings"]["refine_ms_per_object"] > 0
     table = CliRunner().invoke(cli, args).output
     assert "FPS (1000 / mean total)" in table and "ran on 3 of 6 frames" in table
+    assert "ms per object (median over the followed frames, 1.0 objects per frame)" in table
     refused = CliRunner().invoke(cli, [*args, "--peak"])
     assert refused.exit_code == 2 and "--track skips" in refused.output
+
+
+def test_benchmark_refine_reports_ms_per_object(sequence):
+    """One box per frame: the refine stage's cost per object is its median per frame."""
+    root, model, _ = sequence
+    rgb = root / "bop" / "test" / "000001" / "rgb"
+    args = ["benchmark", str(model), "--source", str(rgb), "--refine", "region", "--runs",
+            str(FRAMES), "--warmup", "0", "--threads", "1", "--json"]  # fmt: skip
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    assert report["settings"]["refined_per_frame"] == 1.0
+    refine = report["stages_ms"]["refine"]["median"]
+    assert report["settings"]["refine_ms_per_object"] == pytest.approx(refine)
+    plain = CliRunner().invoke(cli, [a for a in args if a not in ("--refine", "region")])
+    assert "refine_ms_per_object" not in json.loads(plain.output)["settings"]
 
 
 def test_a_frame_with_nothing_to_follow_is_followed_by_a_detection(sequence, monkeypatch):
