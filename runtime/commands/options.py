@@ -41,7 +41,7 @@ PRECISION_OPTION = click.option(
     "--precision", type=click.Choice(OPENVINO_PRECISIONS), default=DEFAULT_PRECISION,
     show_default=True,
     help="OpenVINO's inference precision; auto: OpenVINO's choice for this CPU (bf16 on "
-    "CPUs with AMX, f32 on others); onnxruntime ignores it.",
+    "CPUs with bf16 units, AMX or AVX512-BF16; f32 on others); onnxruntime ignores it.",
 )  # fmt: skip
 REFINE_OPTION = click.option(
     "--refine", type=click.Choice(["lm", "region"]), default=None,
