@@ -26,6 +26,19 @@ from .image_header import HEAD_BYTES, image_format
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 
 
+#: FFmpeg's log level while OpenCV reads videos (-8: AV_LOG_QUIET). Its own lines
+#: ("moov atom not found") would precede the one error that names the file; set
+#: OPENCV_FFMPEG_LOGLEVEL yourself to see them.
+FFMPEG_LOG_LEVEL = "-8"
+
+
+def open_capture(video: Path) -> cv2.VideoCapture:
+    """``cv2.VideoCapture`` of ``video``, FFmpeg's own logging off unless the user's
+    environment sets OPENCV_FFMPEG_LOGLEVEL."""
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", FFMPEG_LOG_LEVEL)
+    return cv2.VideoCapture(str(video))
+
+
 @dataclass
 class SourceItem:
     """One image to process.
@@ -160,7 +173,7 @@ class Source:
     def __len__(self) -> int:
         if self.video is None:
             return len(self.files)
-        capture = cv2.VideoCapture(str(self.video))
+        capture = open_capture(self.video)
         count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if capture.isOpened() else 0
         capture.release()
         return max(count, 0)
@@ -182,7 +195,7 @@ class Source:
 
     def _open_video(self, video: Path) -> cv2.VideoCapture:
         """An opened capture whose frames are within the pixel cap; ImageReadError if not."""
-        capture = cv2.VideoCapture(str(video))
+        capture = open_capture(video)
         if not capture.isOpened():
             raise ImageReadError(f"{shown(video)}: cannot open this video")
         width = capture.get(cv2.CAP_PROP_FRAME_WIDTH)
@@ -215,7 +228,7 @@ class Source:
 
     def frame_rate(self) -> float:
         """Frames per second of a video source (30 when unknown)."""
-        capture = cv2.VideoCapture(str(self.video))
+        capture = open_capture(self.video)
         fps = capture.get(cv2.CAP_PROP_FPS) if capture.isOpened() else 0.0
         capture.release()
         return fps if fps and fps > 0 else 30.0

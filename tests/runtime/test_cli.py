@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -135,13 +136,22 @@ def test_missing_camera_is_reported_before_any_work(tmp_path):
     assert result.exit_code == 0, result.output
 
 
-def test_errors_are_one_line_through_main(tmp_path):
-    """The console entry point turns bad input into 'Error: ...' and exit code 2."""
+def test_errors_are_one_line_through_main(tmp_path, model):
+    """The console entry point turns bad input into 'Error: ...' and exit code 2, with
+    nothing of FFmpeg's own logging before it for a damaged video."""
     fake = tmp_path / "fake.onnx"
     fake.write_text("nope")
-    for args in (["predict", str(tmp_path / "missing.onnx"), "."], ["info", str(fake)]):
+    video = tmp_path / "damaged.mp4"
+    video.write_bytes(b"not a video")
+    env = {k: v for k, v in os.environ.items() if k != "OPENCV_FFMPEG_LOGLEVEL"}
+    for args in (
+        ["predict", str(tmp_path / "missing.onnx"), "."],
+        ["info", str(fake)],
+        ["predict", str(model), str(video), "--out", str(tmp_path / "out")],
+    ):
         code = "from bislim6d.runtime.cli import main; main()"
-        proc = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+        command = [sys.executable, "-c", code, *args]
+        proc = subprocess.run(command, capture_output=True, text=True, env=env)
         assert proc.returncode == 2
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("Error: "), proc.stderr
