@@ -1,7 +1,8 @@
 """Does INT8 pay off on the nano when its SiLUs become ReLU or HardSwish? Network time only.
 
-Builds the shipped model's network (bislim n, 8 LM-O classes, 480x640 input; with
-``--backbone``, the same neck and heads on another backbone) once per
+Builds bislim n with the shipped model's classes, input size (480x640) and heads (on
+CSPDarknet, the nano shipped until 2026-12-22; with ``--backbone``, the same neck and
+heads on another backbone, such as the shipped model's efficientnet-lite0) once per
 activation (``activation:`` in a training config), exports it to ONNX, quantises it as
 ``bislim6d export --int8`` does (QDQ, uint8 activations, int8 per-channel weights,
 MinMax calibration on the 50 real ``splits/train_blocks.txt`` frames, head convs in fp32)
@@ -10,10 +11,10 @@ one real LM-O frame. The networks are untrained (seeded initialisation): this me
 speed only, which does not depend on the weights' values. A pretrained backbone keeps
 its own activation (EfficientNet-Lite's ReLU6): the option swaps the neck's and heads'.
 Writes ``benchmarks/results/int8_activations.{md,json}`` (``int8_activations_BACKBONE``
-for another backbone).
+for another backbone; ``--name`` for another name, e.g. another CPU's run).
 
 Usage: python benchmarks/int8_activations.py [--backbone efficientnet-lite0] [--threads 2]
-[--rounds 6] [--out DIR]
+[--rounds 6] [--out DIR] [--name NAME]
 """
 
 from __future__ import annotations
@@ -25,12 +26,20 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 import torch
-from _common import REPO, RESULTS, alternating_medians, calibration_folder, write_results
+from _common import (
+    REPO,
+    RESULTS,
+    alternating_medians,
+    calibration_folder,
+    cpu_label,
+    write_results,
+)
 
 from bislim6d.export.nn.blocks import ACTIVATIONS
 from bislim6d.export.nn.model import BACKBONES, NetworkConfig, PoseNet
 from bislim6d.export.onnx_export import export_onnx
 from bislim6d.export.quantize import quantize_int8
+from bislim6d.runtime.benchmark import machine_info
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
@@ -46,7 +55,12 @@ def export_variant(
     ``activation``."""
     torch.manual_seed(0)
     config = NetworkConfig(
-        "bislim", "n", len(spec.obj_ids), backbone=backbone, activation=activation
+        "bislim",
+        "n",
+        len(spec.obj_ids),
+        backbone=backbone,
+        direct=spec.direct_pose is not None,  # the heads' channels as the shipped model's
+        activation=activation,
     )
     fp32, int8 = work / f"{activation}.onnx", work / f"{activation}_int8.onnx"
     export_onnx(PoseNet(config).eval(), spec, fp32)
@@ -60,6 +74,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--name", help="results file name [int8_activations(_BACKBONE)]")
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_int8_act_"))
     calibration = calibration_folder(work, "train_blocks.txt")
@@ -84,15 +99,13 @@ def main() -> None:
         }
         for activation in ACTIVATIONS
     ]
-    shipped_backbone = args.backbone == "cspdarknet"
-    option = "" if shipped_backbone else f" --backbone {args.backbone}"
-    network = (
-        "the shipped network's architecture"
-        if shipped_backbone
-        else f"the shipped network's neck and heads on {args.backbone}"
-    )
+    default_backbone = args.backbone == "cspdarknet"
+    option = "" if default_backbone else f" --backbone {args.backbone}"
+    option += f" --name {args.name}" if args.name else ""
+    network = f"bislim n on {args.backbone} with the shipped model's heads"
     lines = [
-        "# INT8 on the nano with SiLU, ReLU or HardSwish (onnxruntime, network only)",
+        "# INT8 on the nano with SiLU, ReLU or HardSwish (onnxruntime, network only, "
+        f"{cpu_label()})",
         "",
         f"`python benchmarks/int8_activations.py{option} --threads {args.threads} --rounds "
         f"{args.rounds}`: {network} (untrained) at 640x480, one real LM-O frame, "
@@ -110,9 +123,10 @@ def main() -> None:
         "threads": args.threads,
         "rounds": args.rounds,
         "rows": rows,
+        "machine": machine_info(),
     }
-    name = "int8_activations" if shipped_backbone else f"int8_activations_{args.backbone}"
-    write_results(name, record, lines, args.out)
+    name = "int8_activations" if default_backbone else f"int8_activations_{args.backbone}"
+    write_results(args.name or name, record, lines, args.out)
 
 
 if __name__ == "__main__":
