@@ -73,6 +73,18 @@ def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
     assert (tmp_path / "error_breakdown.md").read_text().count("\n| ") == len(per_object) + 2
 
 
+def test_int8_activations_times_each_activation_with_the_shipped_heads(tmp_path, lmo_dir):
+    from bislim6d.export.nn.blocks import ACTIVATIONS
+
+    run_script("int8_activations.py", "--threads", "1", "--rounds", "1", "--out",
+               str(tmp_path), "--name", "acts")  # fmt: skip
+    record = json.loads((tmp_path / "acts.json").read_text())
+    assert [r["activation"] for r in record["rows"]] == list(ACTIVATIONS)
+    assert all(r["fp32_ms"] > 0 and r["int8_ms"] > 0 for r in record["rows"])
+    text = (tmp_path / "acts.md").read_text()
+    assert record["machine"]["cpu"] in text and "--name acts --threads 1" in text
+
+
 def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_path, lmo_dir):
     sys.path.insert(0, str(SCRIPTS))
     try:
