@@ -9,9 +9,11 @@ thread count (``peak_gflops``), so that the achieved GFLOP/s can be read as a fr
 of what the machine does at that moment. Untrained networks detect nothing, so the
 post-processing of 8 objects (the LM-O count) is timed separately on generated raw
 outputs (``benchmark_postprocess``) and used for the "FPS @8" column and the
-post-processing share. Writes ``OUT/speed.md`` and ``OUT/speed.json``.
+post-processing share. Writes ``OUT/NAME.md`` and ``OUT/NAME.json`` (NAME: ``--name``,
+default speed).
 
 Usage: python benchmarks/speed.py [--out benchmarks/results] [--quick] [--note TEXT]
+       [--name speed]
 """
 
 from __future__ import annotations
@@ -58,6 +60,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--cache", type=Path, help="keep exported models here [a temp folder]")
     parser.add_argument("--shipped", type=Path, default=REPO / "models", help="shipped models")
     parser.add_argument("--note", default="", help="a line for the table header")
+    parser.add_argument("--name", default="speed", help="results file name [speed]")
     args = parser.parse_args(argv)
     quick = args.quick
     args.models = args.models or (["bislim-n"] if quick else DEFAULT_MODELS)
@@ -183,8 +186,8 @@ def main(argv: list[str] | None = None) -> None:
         with tempfile.TemporaryDirectory(prefix="bislim6d-speed-") as tmp:
             record = run(args, Path(tmp))
     text = markdown(record)
-    write_text_atomic(args.out / "speed.json", json.dumps(record, indent=1))
-    write_text_atomic(args.out / "speed.md", text)
+    write_text_atomic(args.out / f"{args.name}.json", json.dumps(record, indent=1))
+    write_text_atomic(args.out / f"{args.name}.md", text)
     print(text)
 
 

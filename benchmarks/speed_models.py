@@ -51,6 +51,7 @@ class BenchModel:
         fp32, int8: the ONNX files.
         params: trainable parameters.
         gflops: conv GFLOPs of one image (``count_flops``).
+        backbone: a backbone other than the network's default (a shipped model's), or None.
     """
 
     network: str
@@ -61,10 +62,12 @@ class BenchModel:
     int8: Path
     params: int
     gflops: float
+    backbone: str | None = None
 
     @property
     def name(self) -> str:
-        return f"{self.network}-{self.size}"
+        variant = f"{self.network}-{self.size}"
+        return variant if self.backbone is None else f"{variant} ({self.backbone})"
 
 
 def camera_matrix() -> np.ndarray:
@@ -161,11 +164,20 @@ def shipped_models(folder: Path, calib: Path, cache: Path) -> list[BenchModel]:
             int8 = cache / int8.name
             if not int8.is_file():
                 quantize_int8(fp32, int8, calib, limit=16)
-        config = NetworkConfig(network, size, spec.num_classes, spec.num_anchors)
+        backbone = spec.training.get("backbone")
+        config = NetworkConfig(
+            network,
+            size,
+            spec.num_classes,
+            spec.num_anchors,
+            backbone=backbone,
+            direct=spec.direct_pose is not None,
+        )
         cost = count_flops(PoseNet(config), spec.input_size)
         found.append(
             BenchModel(
-                network, size, spec.input_size, fp32.name, fp32, int8, cost.params, cost.gflops
+                network, size, spec.input_size, fp32.name, fp32, int8, cost.params, cost.gflops,
+                backbone,
             )
-        )
+        )  # fmt: skip
     return found

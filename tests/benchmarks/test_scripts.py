@@ -60,6 +60,19 @@ def test_speed_quick_writes_a_table(tmp_path):
     assert text.count("| bislim-n | untrained | 320x320 |") == 2 and "## Targets" in text
 
 
+def test_speed_counts_the_shipped_model_with_its_own_backbone_and_heads(tmp_path):
+    """The shipped Lite0 pair is costed as Lite0 with direct heads (3.55 M params, 5.31
+    GFLOPs at 640x480, models/README.md), not as the CSPDarknet nano of the same size."""
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from speed_models import shipped_models
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    (model,) = shipped_models(SCRIPTS.parent / "models", tmp_path, tmp_path)
+    assert model.name == "bislim-n (efficientnet-lite0)" and model.int8.name.endswith("_int8.onnx")
+    assert round(model.params / 1e6, 2) == 3.55 and round(model.gflops, 2) == 5.31
+
+
 def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
     model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100.onnx"
     args = ["--lmo", str(lmo_dir), "--frames", "3", "--out", str(tmp_path)]
