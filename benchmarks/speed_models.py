@@ -176,8 +176,15 @@ def shipped_models(folder: Path, calib: Path, cache: Path) -> list[BenchModel]:
         cost = count_flops(PoseNet(config), spec.input_size)
         found.append(
             BenchModel(
-                network, size, spec.input_size, fp32.name, fp32, int8, cost.params, cost.gflops,
-                backbone,
+                network,
+                size,
+                spec.input_size,
+                fp32.name,
+                fp32,
+                int8,
+                cost.params,
+                cost.gflops,
+                backbone=backbone,
             )
-        )  # fmt: skip
+        )
     return found

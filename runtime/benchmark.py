@@ -173,7 +173,7 @@ def benchmark_estimator(
     timings = _time(run, warmup, runs)
     settings = {
         **_pipeline_settings(estimator, images),
-        **_refine_settings(timings, counts[warmup:]),
+        **_refine_settings(list(zip(timings, counts[warmup:], strict=True))),
     }
     result = summarize(timings, settings)
     result.gflops = None if gflops is None else gflops * passes
@@ -199,13 +199,10 @@ def benchmark_tracker(
         return dict(tracker.last_timings)
 
     timings = _time(run, warmup, runs)
-    followed = [not d for d in detected[warmup:]]
+    frames = zip(timings, counts[warmup:], detected[warmup:], strict=True)
     settings = {
         **_pipeline_settings(tracker.estimator, images),
-        **_refine_settings(
-            [t for t, f in zip(timings, followed, strict=True) if f],
-            [n for n, f in zip(counts[warmup:], followed, strict=True) if f],
-        ),
+        **_refine_settings([(t, n) for t, n, detection in frames if not detection]),
         "mode": "tracking",
         "detect_every": tracker.detect_every,
         "detected_frames": int(sum(detected[warmup:])),
@@ -213,18 +210,17 @@ def benchmark_tracker(
     return summarize(timings, settings, fps_of="mean")
 
 
-def _refine_settings(timings: list[dict[str, float]], counts: list[int]) -> dict:
-    """What region refinement cost per object: the median over the timed frames with
-    objects of refine ms / objects refined (``refine_ms_per_object``), and the mean
-    objects per frame (``refined_per_frame``); nothing without a refine stage."""
-    per_object = [
-        t["refine"] / n for t, n in zip(timings, counts, strict=True) if n and "refine" in t
-    ]
+def _refine_settings(frames: list[tuple[dict[str, float], int]]) -> dict:
+    """What region refinement cost per object over ``frames`` (each frame's timings and
+    the objects it returned): the median over the frames with objects of refine ms /
+    objects (``refine_ms_per_object``), and the mean objects per frame
+    (``refined_per_frame``); nothing without a refine stage."""
+    per_object = [t["refine"] / n for t, n in frames if n and "refine" in t]
     if not per_object:
         return {}
     return {
         "refine_ms_per_object": float(np.median(per_object)),
-        "refined_per_frame": float(np.mean(counts)),
+        "refined_per_frame": float(np.mean([n for _, n in frames])),
     }
 
 
