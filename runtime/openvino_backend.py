@@ -20,9 +20,9 @@ from .errors import ModelFormatError, OptionError, first_line
 #: has bf16 units, AMX or AVX512-BF16; f32 on the others); f32 everywhere; bf16 where the
 #: CPU has bf16 units, otherwise OpenVINO runs f32 anyway. On a 2-core Xeon with AMX, bf16
 #: ran the shipped nano 1.6x faster than f32 and scored 42.5 against 42.7% ADD(-S) on LM-O
-#: val_blocks; on a 2-core AMD EPYC with AVX512-BF16 (no AMX) it ran the Lite0 fp32 file
-#: 1.5x faster than onnxruntime at 21.6 against 22.1% (benchmarks/results/
-#: backends.md), so ``auto`` is the default.
+#: val_blocks; on a 2-core AMD EPYC with AVX512-BF16 (no AMX) it ran the shipped Lite0
+#: fp32 file 1.5x faster than onnxruntime, and the recipe's fp32 file scored 21.6 against
+#: 22.1% (benchmarks/results/backends.md), so ``auto`` is the default.
 OPENVINO_PRECISIONS = ("auto", "f32", "bf16")
 DEFAULT_PRECISION = "auto"
 INSTALL_HINT = 'the openvino backend needs OpenVINO: pip install "bislim6d[openvino]"'
