@@ -43,9 +43,10 @@ def load_onnx_weights(model: PoseNet, path: str | Path) -> None:
     state = {name: value.clone() for name, value in model.state_dict().items()}
     loaded: set[str] = set()
     _widen_head_weights(model, weights, proto)
+    batchnorm_of = _batchnorm_after_conv(model)
     for node in proto.graph.node:
         if node.op_type == "Conv":
-            loaded |= _load_conv(node, weights, state, path)
+            loaded |= _load_conv(node, weights, state, batchnorm_of, path)
     for name, value in weights.items():  # tensors the exporter kept under their torch names
         if name in state and name not in loaded:
             _assign(state, name, value, path)
@@ -80,10 +81,49 @@ def _widen_head_weights(
                 weights[name] = model.head.widened(value, own).numpy()
 
 
+def _batchnorm_after_conv(model: PoseNet) -> dict[str, str]:
+    """Conv module name -> the BatchNorm that takes its output, as one forward pass runs
+    them (``a.conv`` -> ``a.bn`` in the CSP blocks, ``_depthwise_conv`` -> ``_bn1`` in
+    EfficientNet-Lite)."""
+    names = {m: n for n, m in model.named_modules()}
+    producer: dict[int, str] = {}
+    pairs: dict[str, str] = {}
+
+    def remember(conv: nn.Module, _inputs: tuple, output: torch.Tensor) -> None:
+        producer[id(output)] = names[conv]
+
+    def pair(bn: nn.Module, inputs: tuple) -> None:
+        conv = producer.get(id(inputs[0]))
+        if conv is not None:
+            pairs[conv] = names[bn]
+
+    hooks = [
+        m.register_forward_hook(remember)
+        if isinstance(m, nn.Conv2d)
+        else m.register_forward_pre_hook(pair)
+        for m in model.modules()
+        if isinstance(m, nn.Conv2d | nn.BatchNorm2d)
+    ]
+    was_training = model.training
+    try:
+        with torch.no_grad():
+            model.eval()(torch.zeros(1, 3, 64, 64))
+    finally:
+        for hook in hooks:
+            hook.remove()
+        model.train(was_training)
+    return pairs
+
+
 def _load_conv(
-    node: onnx.NodeProto, weights: dict[str, np.ndarray], state: dict, path: Path
+    node: onnx.NodeProto,
+    weights: dict[str, np.ndarray],
+    state: dict,
+    batchnorm_of: dict[str, str],
+    path: Path,
 ) -> set[str]:
-    """Load one Conv node (``/a/b/conv/Conv`` -> module ``a.b.conv``); the names it set."""
+    """Load one Conv node (``/a/b/conv/Conv`` -> module ``a.b.conv``) and the bias folded
+    from its BatchNorm; the state names it set."""
     module = _module_name(node.name)
     weight = weights.get(node.input[1])
     bias = weights.get(node.input[2]) if len(node.input) > 2 else None
@@ -91,8 +131,8 @@ def _load_conv(
         return set()  # not a conv of this network: its tensors stay unloaded (an error)
     _assign(state, f"{module}.weight", weight, path)
     names = {f"{module}.weight"}
-    bn = module.rsplit(".", 1)[0] + ".bn"
-    if bias is not None and f"{bn}.bias" in state:
+    bn = batchnorm_of.get(module)
+    if bias is not None and bn is not None:
         _assign(state, f"{bn}.bias", bias, path)  # BN(x) = x + b': running_var 1 - eps
         state[f"{bn}.weight"].fill_(1.0)
         state[f"{bn}.running_mean"].zero_()

@@ -27,14 +27,16 @@ OVERRIDES = (
 )
 
 
-@pytest.fixture(scope="module")
-def exported(tmp_path_factory) -> tuple[Path, Path]:
-    """(config file, ONNX model of a network with non-trivial BatchNorm statistics)."""
+@pytest.fixture(scope="module", params=["cspdarknet", "efficientnet-lite0"])
+def exported(tmp_path_factory, request) -> tuple[Path, Path]:
+    """(config file, ONNX model of a network with non-trivial BatchNorm statistics), for
+    each backbone: their convs and BatchNorms are named differently."""
     tmp = tmp_path_factory.mktemp("import")
     write_cube_dataset(tmp / "cube", 2)
     config_path = tmp / "cube.yaml"
     config_path.write_text(
-        "name: cube\nnetwork: bislim\nsize: n\ninput_size: [128, 160]\nobj_ids: [1]\n"
+        f"name: cube\nnetwork: bislim\nsize: n\nbackbone: {request.param}\n"
+        "input_size: [128, 160]\nobj_ids: [1]\n"
         f"data:\n  train: [{{root: {tmp / 'cube'}}}]\n"
     )
     config = load_config(config_path)
