@@ -5,6 +5,11 @@ each one is assigned to the still-unmatched ground-truth instance whose box (spa
 projected 9 keypoints) it overlaps most, or, if it overlaps none, whose projected centroid
 is nearest. With one instance in the image this is simply the best-scoring detection.
 
+False detections, per frame and object: the detections beyond the number of the frame's
+instances of that object (all of them, targets or not), i.e. detections of objects that
+are not in the image and duplicates. A detection of a present object in the wrong place is
+not counted here: its instance fails the pose criteria instead.
+
 Which instances count: all of a frame's instances, or, with BOP test targets
 (``test_targets_bop19.json``), the ``inst_count`` most visible instances of each listed
 object in the listed frames only. An instance without a matched detection, or whose
@@ -13,6 +18,7 @@ detection has no pose, fails every criterion.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -110,6 +116,8 @@ class EvaluationReport:
         mean: the unweighted mean over objects of recall and rates (the usual headline).
         pooled: the Summary of all instances together.
         names: obj_id -> display name.
+        frames: how many frames were run.
+        false_detections: obj_id -> false detections of it over those frames (module doc).
     """
 
     instances: list[InstanceResult]
@@ -117,10 +125,21 @@ class EvaluationReport:
     mean: dict[str, float]
     pooled: Summary
     names: dict[int, str] = field(default_factory=dict)
+    frames: int = 0
+    false_detections: dict[int, int] = field(default_factory=dict)
+
+    @property
+    def false_per_frame(self) -> float:
+        """Mean false detections per frame (all objects), 0 when no frame was run."""
+        return sum(self.false_detections.values()) / self.frames if self.frames else 0.0
 
     @classmethod
     def of(
-        cls, results: list[InstanceResult], names: dict[int, str] | None = None
+        cls,
+        results: list[InstanceResult],
+        names: dict[int, str] | None = None,
+        frames: int = 0,
+        false_detections: dict[int, int] | None = None,
     ) -> EvaluationReport:
         by_object: dict[int, list[InstanceResult]] = {}
         for r in results:
@@ -130,13 +149,18 @@ class EvaluationReport:
         mean = {"recall": float(np.mean([s.recall for s in summaries])) if summaries else 0.0}
         for c in CRITERIA:
             mean[c] = float(np.mean([s.rates[c] for s in summaries])) if summaries else 0.0
-        return cls(results, per_object, mean, Summary.of(results), names or {})
+        pooled = Summary.of(results)
+        return cls(results, per_object, mean, pooled, names or {}, frames, false_detections or {})
 
     def to_json(self) -> dict:
-        """JSON-serialisable dict (per_object keyed by obj_id as a string)."""
+        """JSON-serialisable dict (per_object and false_detections keyed by obj_id as a
+        string)."""
         return {
             "mean": self.mean,
             "pooled": asdict(self.pooled),
+            "frames": self.frames,
+            "false_per_frame": self.false_per_frame,
+            "false_detections": {str(obj): n for obj, n in self.false_detections.items()},
             "per_object": {
                 str(obj): {"name": self.names.get(obj, str(obj)), **asdict(s)}
                 for obj, s in self.per_object.items()
@@ -162,7 +186,19 @@ class EvaluationReport:
             "(proj px, ADD mm, rot deg, t mm, z % (depth error): medians over the instances "
             "with a pose)"
         )
+        if self.frames:
+            lines.append(self._false_line())
         return "\n".join(lines)
+
+    def _false_line(self) -> str:
+        """False detections per frame, in total and for the objects that had any."""
+        worst = sorted(self.false_detections.items(), key=lambda item: -item[1])
+        parts = [f"{self.names.get(obj, str(obj))} {n / self.frames:.2f}" for obj, n in worst if n]
+        detail = f" ({', '.join(parts)})" if parts else ""
+        return (
+            f"false detections per frame: {self.false_per_frame:.2f}{detail} over {self.frames} "
+            "frames (objects not in the image, duplicates)"
+        )
 
 
 def _columns(values: list[float], widths: tuple[int, ...]) -> str:
@@ -266,6 +302,14 @@ def evaluate_frame(
     return results
 
 
+def false_detections(frame: Frame, detections: list[Detection]) -> dict[int, int]:
+    """obj_id -> detections of it beyond the frame's instances of it (module doc); objects
+    without any are left out."""
+    extra = Counter(d.obj_id for d in detections)
+    extra.subtract(g.obj_id for g in frame.gt)
+    return {obj: n for obj, n in extra.items() if n > 0}
+
+
 def frames_to_evaluate(dataset: BopDataset, targets: Targets | None) -> list[Frame]:
     """The dataset's frames, restricted to those in the targets when given."""
     if targets is None:
@@ -297,9 +341,15 @@ def evaluate(
     points = MetricPoints(dataset.root, dataset.objects)
     frames = frames_to_evaluate(dataset, targets) if frames is None else frames
     results = []
+    false: dict[int, int] = {}
+    count = 0
     for frame in frames:
-        results += evaluate_frame(frame, _detections(detect, frame), dataset, points, targets)
-    return EvaluationReport.of(results, names)
+        detections = _detections(detect, frame)
+        results += evaluate_frame(frame, detections, dataset, points, targets)
+        for obj, n in false_detections(frame, detections).items():
+            false[obj] = false.get(obj, 0) + n
+        count += 1
+    return EvaluationReport.of(results, names, count, dict(sorted(false.items())))
 
 
 def _detections(detect: Callable[[Frame], list[Detection]], frame: Frame) -> list[Detection]:

@@ -76,6 +76,25 @@ def test_a_far_away_detection_still_matches_but_fails(tmp_path):
     assert result.detected and not any(result.correct.values())
 
 
+def test_false_detections_are_absent_objects_and_duplicates_of_any_instance(tmp_path):
+    spec, dataset = dataset_with_two_instances(tmp_path)
+    three = make_spec(3)  # class 2 (obj 12) is in no frame
+    dets = [detection(spec, 0, I3, LEFT, 0.9), detection(spec, 0, I3, RIGHT, 0.8)]
+    dets += [detection(spec, 1, I3, LEFT, 0.7), detection(spec, 1, I3, RIGHT, 0.6)]
+    dets += [detection(three, 2, I3, RIGHT, 0.5)]
+    targets_file = tmp_path / "targets.json"  # only object 10 is a target ...
+    targets_file.write_text(
+        json.dumps([{"scene_id": 1, "im_id": 0, "obj_id": 10, "inst_count": 1}])
+    )
+    report = evaluate(dataset, lambda f: dets, targets=read_targets(targets_file))
+    # ... but both instances of 10 are in the image: neither detection of it is false.
+    assert report.frames == 1 and report.false_detections == {11: 1, 12: 1}
+    assert report.false_per_frame == 2.0
+    assert "false detections per frame: 2.00" in report.table()
+    assert report.to_json()["false_detections"] == {"11": 1, "12": 1}
+    assert evaluate(dataset, lambda f: dets[:3]).false_per_frame == 0.0
+
+
 @pytest.mark.parametrize(
     ("returned", "kind"),
     [(None, "NoneType"), (5, "int"), ([1, 2], "a list with an item of type int")],
