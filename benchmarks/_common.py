@@ -123,3 +123,18 @@ def selection_sources(sequences: list[Path]) -> list[tuple[str, BopDataset, Targ
     real = BopDataset(LMO, "test", LMO / "splits" / "train_blocks.txt")
     sources = [("train_blocks", real, read_targets(LMO / "test_targets_bop19.json"))]
     return sources + [(str(root), BopDataset(root, "train_pbr"), None) for root in sequences]
+
+
+def synth_command(root: Path) -> str:
+    """The ``bislim6d synth`` command that rendered the LM-O dataset ``root`` (from its
+    synth_settings.json; the flags left out were at their defaults)."""
+    settings = json.loads((root / "synth_settings.json").read_text())
+    low, high = settings["scene"]["objects_per_image"]
+    sequence = f" --sequence {settings['sequence_frames']}" if "sequence_frames" in settings else ""
+    objects = settings["objects"]
+    subset = "" if len(objects) == 8 else f" --objects {','.join(map(str, objects))}"
+    return (
+        f"bislim6d synth ../shared/data/lmo/models {root} --n {settings['n']}{sequence} --seed "
+        f"{settings['seed']}{subset} --objects-per-image {low}-{high} --backgrounds "
+        "../shared/data/backgrounds --camera ../shared/data/lmo/camera.json"
+    )

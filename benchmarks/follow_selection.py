@@ -21,8 +21,8 @@ import os
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from _common import REPO, RESULTS, cpu_label, write_results
-from region_refine import sequence_scores, synth_command
+from _common import REPO, RESULTS, cpu_label, synth_command, write_results
+from region_refine import sequence_scores
 
 from bislim6d.runtime.region import RegionSettings
 from bislim6d.runtime.tracking import FOLLOW_SETTINGS

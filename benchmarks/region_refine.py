@@ -35,7 +35,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from _common import REPO, RESULTS, cpu_label, val_blocks_scores, write_results
+from _common import REPO, RESULTS, cpu_label, synth_command, val_blocks_scores, write_results
 from pose_modes import timing_images
 
 from bislim6d.runtime.bop import BopDataset
@@ -248,19 +248,6 @@ def settings_flags(row: dict) -> str:
 def refine_label(row: dict) -> str:
     """``none`` or ``region (1, 1, 1, 1, 1; keypoints 0.1; prior 0.5; retake 3)``."""
     return "none" if row["refine"] == "none" else f"region ({settings_label(row)})"
-
-
-def synth_command(root: Path) -> str:
-    """The ``bislim6d synth`` command that rendered the sequences of ``root`` (from its
-    synth_settings.json; the flags left out were at their defaults)."""
-    settings = json.loads((root / "synth_settings.json").read_text())
-    low, high = settings["scene"]["objects_per_image"]
-    return (
-        f"bislim6d synth ../shared/data/lmo/models {root} --n {settings['n']} --sequence "
-        f"{settings['sequence_frames']} --seed {settings['seed']} --objects-per-image "
-        f"{low}-{high} --backgrounds ../shared/data/backgrounds --camera "
-        "../shared/data/lmo/camera.json"
-    )
 
 
 def report_lines(rows: list[dict], sequence_rows: list[dict], args) -> list[str]:

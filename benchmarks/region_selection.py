@@ -30,8 +30,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _common import REPO, RESULTS, selection_sources, write_results
-from region_refine import synth_command
+from _common import REPO, RESULTS, selection_sources, synth_command, write_results
 
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.detection import Detection

@@ -421,6 +421,54 @@ def average(checkpoints: tuple[str, ...], out_path: str, bn_batches: int, force:
     click.echo(f"wrote {out}  (mean of {len(states)} checkpoints' EMA weights{statistics})")
 
 
+class ThresholdType(click.ParamType):
+    """A score threshold from 0 to 1, or ``none``."""
+
+    name = "FLOAT 0..1|none"
+
+    def convert(self, value, param, ctx) -> float | None:
+        if isinstance(value, str) and value.lower() == "none":
+            return None
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = float("nan")
+        if not 0 <= number <= 1:
+            self.fail(f"{value!r} is not a number from 0 to 1 or 'none'", param, ctx)
+        return number
+
+
+@click.command()
+@click.argument("model", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.argument("conf", type=ThresholdType())
+@click.option(
+    "--out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the model here instead of replacing MODEL.",
+)
+@click.option("--force", is_flag=True, help="Overwrite an existing --out file.")
+def threshold(model: Path, conf: float | None, out: Path | None, force: bool) -> None:
+    """Set the score threshold MODEL runs at when --conf is not given.
+
+    CONF is stored in MODEL's metadata (conf_threshold, docs/model_format.md); predict,
+    eval, benchmark and PoseEstimator use it unless told otherwise; 'none' removes it
+    (0.25 again). Choose it on scenes like the ones the model will see, e.g. with
+    benchmarks/false_detections.py. MODEL is replaced atomically unless --out is given.
+    """
+    from .onnx_export import set_conf_threshold
+
+    target = out or model
+    if out is not None:
+        check_output(out, force)
+    try:
+        spec = set_conf_threshold(model, conf, target)
+    except INPUT_ERRORS as exc:
+        raise CommandError(str(exc)) from None
+    click.echo(
+        f"{target}: conf_threshold {spec.default_conf:g}" + (" (default)" if conf is None else "")
+    )
+
+
 def _fmt(report: dict) -> str:
     return (
         f"keypoints max {report['max_keypoint_diff_px']:.4f} px, mean "

@@ -7,6 +7,7 @@ constant (``onnx_shapes``), ``onnx.checker`` afterwards; every metadata entry of
 
 from __future__ import annotations
 
+import dataclasses
 import io
 from pathlib import Path
 
@@ -23,6 +24,7 @@ from bislim6d.runtime.contract import (
     OUTPUT_NAME,
     ModelSpec,
 )
+from bislim6d.runtime.errors import ModelFormatError
 from bislim6d.runtime.model import load_model
 
 from .config import TrainConfig
@@ -120,6 +122,24 @@ def write_onnx(proto: onnx.ModelProto, spec: ModelSpec, path: Path) -> None:
     tmp = path.with_name(path.name + ".tmp")
     onnx.save(proto, str(tmp))
     tmp.replace(path)
+
+
+def set_conf_threshold(model: Path, conf: float | None, out: Path) -> ModelSpec:
+    """Write ``model`` to ``out`` (which may be ``model``) with ``conf_threshold`` set to
+    ``conf`` (None removes it); its graph and other metadata unchanged. Returns the spec.
+
+    Raises:
+        ModelFormatError: ``model`` is not a readable bislim6d ONNX model.
+    """
+    try:
+        proto = onnx.load(str(model))
+    except Exception as exc:  # onnx raises DecodeError, OSError, ...
+        raise ModelFormatError(f"{model}: not a readable ONNX model ({exc})") from None
+    metadata = {p.key: p.value for p in proto.metadata_props}
+    spec = dataclasses.replace(ModelSpec.from_metadata(metadata, str(model)), conf_threshold=conf)
+    spec.validate(str(model))
+    write_onnx(proto, spec, out)
+    return spec
 
 
 def decoded_keypoints(raw: np.ndarray, spec: ModelSpec) -> np.ndarray:

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import onnxruntime as ort
 
-from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, ModelSpec
+from .contract import DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, ModelSpec
 from .errors import Bislim6dError
 from .estimator import PoseEstimator
 from .model import session_options
@@ -246,7 +246,7 @@ def benchmark_postprocess(
     num_objects: int = 10,
     warmup: int = 20,
     runs: int = 500,
-    conf: float = DEFAULT_CONF,
+    conf: float | None = None,
     iou: float = DEFAULT_IOU,
     pnp_method: str = "sqpnp",
     variants: int = 20,

@@ -1,8 +1,9 @@
 """The ``bislim6d`` command line: one click group, each command imported only when invoked.
 
 The runtime's own commands are listed in ``COMMANDS``. Other commands (the training
-side's train, export, synth and average) come from the ``bislim6d.commands`` entry-point
-group declared in pyproject.toml, so the runtime never names the modules behind them.
+side's train, export, synth, average and threshold) come from the ``bislim6d.commands``
+entry-point group declared in pyproject.toml, so the runtime never names the modules
+behind them.
 Those that this distribution registers need its training extra; without it they end in
 one line that says how to install it. ``bislim6d --help`` lists every command without
 importing any, so it stays fast and torch-free.

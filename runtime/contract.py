@@ -92,6 +92,8 @@ class ModelSpec:
         keypoint_order: the text of ``keypoints.KEYPOINT_ORDER`` the model was trained with.
         direct_pose: the encoding of the direct pose channels (a key of
             ``DIRECT_POSE_CHANNELS``, format 2), or None for a keypoints-only model.
+        conf_threshold: the score threshold the model recommends (chosen for it, e.g. on
+            scenes where only some of its objects appear), or None for ``DEFAULT_CONF``.
     """
 
     class_names: list[str]
@@ -107,6 +109,7 @@ class ModelSpec:
     training: dict = field(default_factory=dict)
     keypoint_order: str = KEYPOINT_ORDER
     direct_pose: str | None = None
+    conf_threshold: float | None = None
 
     @property
     def num_classes(self) -> int:
@@ -116,6 +119,11 @@ class ModelSpec:
     def num_anchors(self) -> int:
         """A, predictors per grid cell (the same at every stride)."""
         return 1 if self.anchors is None else len(self.anchors[0])
+
+    @property
+    def default_conf(self) -> float:
+        """The score threshold used when none is given: the model's, else ``DEFAULT_CONF``."""
+        return DEFAULT_CONF if self.conf_threshold is None else self.conf_threshold
 
     @property
     def num_direct_channels(self) -> int:
@@ -148,6 +156,8 @@ class ModelSpec:
         values["bislim6d_format"] = self.format_version
         if self.direct_pose is None:
             del values["direct_pose"]  # a keypoints-only model stays a format-1 file
+        if self.conf_threshold is None:
+            del values["conf_threshold"]
         return {k: json.dumps(v) for k, v in values.items()}
 
     @classmethod
@@ -187,6 +197,8 @@ class ModelSpec:
             problems.append(
                 f"direct_pose {self.direct_pose!r} is not one of {list(DIRECT_POSE_CHANNELS)}"
             )
+        if self.conf_threshold is not None and not 0 <= self.conf_threshold <= 1:
+            problems.append(f"conf_threshold must be from 0 to 1, got {self.conf_threshold!r}")
         if self.camera_matrix is not None:
             problem = camera_problem(np.asarray(self.camera_matrix, np.float64))
             if problem is not None:

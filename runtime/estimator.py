@@ -12,7 +12,7 @@ import numpy as np
 from . import checks
 from .camera import check_camera, load_camera
 from .contours import contour_sidecar_path, load_contour_models
-from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, INPUT_NAME, OUTPUT_NAME
+from .contract import DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, INPUT_NAME, OUTPUT_NAME
 from .detection import Detection
 from .errors import CameraError, ModelFormatError, OptionError, first_line
 from .image import to_bgr8
@@ -39,7 +39,8 @@ class PoseEstimator:
         model_path: a bislim6d ONNX model (validated on load, ModelFormatError otherwise).
         camera: intrinsics K (3, 3) or a camera JSON file; default: the model's
             ``camera_matrix``. Each call may pass its own.
-        conf: class-specific score threshold, in [0, 1].
+        conf: class-specific score threshold, in [0, 1]; None (default) for the model's
+            ``conf_threshold``, else ``contract.DEFAULT_CONF`` (0.25).
         iou: NMS IoU threshold, in [0, 1].
         threads: inference threads (1..``model.MAX_THREADS``), default
             ``os.cpu_count()``.
@@ -79,7 +80,7 @@ class PoseEstimator:
         self,
         model_path: str | Path,
         camera: np.ndarray | str | Path | None = None,
-        conf: float = DEFAULT_CONF,
+        conf: float | None = None,
         iou: float = DEFAULT_IOU,
         threads: int | None = None,
         pnp: str = "sqpnp",

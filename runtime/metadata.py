@@ -101,6 +101,14 @@ def _training(value: object) -> dict:
     return value
 
 
+def _conf_threshold(value: object) -> float | None:
+    if value is None:
+        return None
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise FieldError("must be null or a number from 0 to 1")
+    return float(value)
+
+
 def _text(value: object) -> str:
     if not isinstance(value, str):
         raise FieldError("must be a string")
@@ -121,6 +129,7 @@ _PARSERS: dict[str, Callable[[object], object]] = {
     "camera_matrix": _camera_matrix,
     "training": _training,
     "direct_pose": lambda v: None if v is None else _text(v),
+    "conf_threshold": _conf_threshold,
 }
 FIELDS = tuple(_PARSERS)  # in a fixed order, so the first bad field reported is always the same
 

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import checks
-from .contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, ModelSpec
+from .contract import DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, ModelSpec
 from .decode import Candidates, decode, grid_tables
 from .detection import Detection
 from .direct import DEPTH_CHANNEL, decode_direct, direct_depth, with_depth
@@ -37,7 +37,8 @@ class PostProcessor:
 
     Args:
         spec: the model's metadata.
-        conf: class-specific score threshold, in [0, 1].
+        conf: class-specific score threshold, in [0, 1]; None for the model's
+            (``ModelSpec.default_conf``).
         iou: NMS IoU threshold on keypoint boxes, in [0, 1].
         pnp: the PnP solver.
         max_detections: at most this many detections per image (>= 1).
@@ -52,7 +53,7 @@ class PostProcessor:
     def __init__(
         self,
         spec: ModelSpec,
-        conf: float = DEFAULT_CONF,
+        conf: float | None = None,
         iou: float = DEFAULT_IOU,
         pnp: PnPSolver | None = None,
         max_detections: int = DEFAULT_MAX_DETECTIONS,
@@ -61,7 +62,7 @@ class PostProcessor:
     ) -> None:
         self.spec = spec
         self.pose = _pose_mode(pose, spec)
-        self.conf = checks.probability("conf", conf)
+        self.conf = checks.probability("conf", spec.default_conf if conf is None else conf)
         self.iou = checks.probability("iou", iou)
         self.pnp = pnp or PnPSolver()
         self.max_detections = checks.count("max_detections", max_detections)

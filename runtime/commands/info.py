@@ -16,8 +16,9 @@ from .options import MODEL_ARGUMENT
 @MODEL_ARGUMENT
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
 def info(model, as_json) -> None:
-    """Describe MODEL: classes, input, strides, format and direct pose channels, camera,
-    training, size, opset, and its contour file for --refine region (checked)."""
+    """Describe MODEL: classes, input, strides, format and direct pose channels, the score
+    threshold used without --conf, camera, training, size, opset, and its contour file for
+    --refine region (checked)."""
     session, spec = load_model(model, threads=1)
     description = {
         "file": str(model),
@@ -31,6 +32,7 @@ def info(model, as_json) -> None:
         "pad_value": spec.pad_value,
         "format": spec.format_version,
         "direct_pose": spec.direct_pose,
+        "conf_threshold": spec.default_conf,
         "classes": [
             {"name": n, "obj_id": o, "diameter_mm": round(float(d), 3), "symmetric": s}
             for n, o, d, s in zip(

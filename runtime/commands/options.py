@@ -72,8 +72,9 @@ def model_options(command: Callable) -> Callable:
     """--conf, --iou, --threads, --pnp, --refine, --max-det, --max-per-class, --tta,
     --backend, --precision, --pose."""
     decorators = [
-        click.option("--conf", default=DEFAULT_CONF, show_default=True, type=Probability(),
-                     help="Class-specific score threshold."),
+        click.option("--conf", type=Probability(),
+                     help="Class-specific score threshold [default: the model's conf_threshold "
+                     f"(bislim6d info), else {DEFAULT_CONF}]."),
         click.option("--iou", default=DEFAULT_IOU, show_default=True, type=Probability(),
                      help="NMS IoU threshold on keypoint boxes."),
         THREADS_OPTION,

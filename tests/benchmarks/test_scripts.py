@@ -101,7 +101,7 @@ def test_int8_activations_times_each_activation_with_the_shipped_heads(tmp_path,
 def test_region_refine_names_the_synth_command_that_remakes_its_sequences(tmp_path, lmo_dir):
     sys.path.insert(0, str(SCRIPTS))
     try:
-        from region_refine import synth_command
+        from _common import synth_command
     finally:
         sys.path.remove(str(SCRIPTS))
     first, second = tmp_path / "first", tmp_path / "second"
@@ -220,3 +220,22 @@ def test_nano_model_reads_the_formerly_shipped_files_from_git(tmp_path):
         spec = PoseEstimator(path).spec
         assert spec.obj_ids == [1, 5, 6, 8, 9, 10, 11, 12] and spec.direct_pose is None
     assert int8.stat().st_size < fp32.stat().st_size / 2  # the INT8 file, not a copy
+
+
+def test_false_detections_counts_absent_objects_per_threshold(tmp_path, lmo_dir):
+    cat_only = tmp_path / "cat_only"
+    shared = lmo_dir.parents[1]
+    render = ["synth", str(lmo_dir / "models"), str(cat_only), "--n", "2", "--seed", "5",
+              "--objects", "6", "--objects-per-image", "1-1",
+              "--backgrounds", str(shared / "data" / "backgrounds"),
+              "--camera", str(lmo_dir / "camera.json"), "--quiet"]  # fmt: skip
+    subprocess.run([*CLI, *render], check=True, capture_output=True, timeout=300)
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100_int8.onnx"
+    run_script("false_detections.py", str(model), "--set", str(cat_only), "--conf", "0.05",
+               "0.99", "--threads", "1", "--out", str(tmp_path), "--name", "fd")  # fmt: skip
+    low, high = json.loads((tmp_path / "fd.json").read_text())["rows"]
+    assert (low["conf"], high["conf"], low["frames"]) == (0.05, 0.99, 2)
+    assert low["false_per_frame"] == sum(low["false_detections"].values()) / 2 > 0
+    assert high["false_per_frame"] <= low["false_per_frame"]
+    text = (tmp_path / "fd.md").read_text()
+    assert "--objects 6 --objects-per-image 1-1" in text and text.count("\n| ") == 3

@@ -201,3 +201,28 @@ def test_average_checks_its_output_before_the_work(checkpoint, tmp_path) -> None
     result = run_main("average", checkpoint, missing, "--out", tmp_path / "mean.pt")
     assert_one_error_line(result, str(missing))
     assert not (tmp_path / "mean.pt").exists()
+
+
+def test_threshold_sets_and_removes_a_models_conf_threshold(tmp_path) -> None:
+    import onnx
+
+    from bislim6d.runtime.model import load_model
+
+    from ..runtime.helpers import constant_model, make_spec
+
+    spec = make_spec(2, input_size=(64, 64))
+    model = constant_model(tmp_path / "m.onnx", spec, np.zeros((spec.num_predictors, 21)))
+    graph = onnx.load(str(model)).graph
+    code, out, _ = run_main("threshold", model, "0.45")
+    assert code == 0 and out == [f"{model}: conf_threshold 0.45"]
+    assert load_model(model, threads=1)[1].default_conf == 0.45
+    assert onnx.load(str(model)).graph == graph
+    copy = tmp_path / "copy.onnx"
+    assert run_main("threshold", model, "none", "--out", copy)[0] == 0
+    assert load_model(copy, threads=1)[1].conf_threshold is None
+    assert load_model(model, threads=1)[1].conf_threshold == 0.45  # --out leaves MODEL be
+    assert_one_error_line(run_main("threshold", model, "0.3", "--out", copy), "--force")
+    assert_one_error_line(run_main("threshold", model, "1.5"), "from 0 to 1", usage=True)
+    text = tmp_path / "notes.onnx"
+    text.write_text("not a model")
+    assert_one_error_line(run_main("threshold", text, "0.3"), "notes.onnx", "not a readable")

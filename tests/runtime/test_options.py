@@ -122,3 +122,20 @@ def test_cli_refuses_bad_values(model, tmp_path, command, args):
     result = CliRunner().invoke(cli, [command, str(model), str(tmp_path), *args])
     assert result.exit_code == 2, result.output
     assert "Invalid value" in result.output and args[0] in result.output
+
+
+def test_the_models_conf_threshold_is_the_default_and_conf_overrides_it(tmp_path):
+    """One object scored sigmoid(0) = 0.5: kept at 0.25 (no conf_threshold), dropped by a
+    model that says 0.6, kept again by an explicit conf."""
+    spec = make_spec(2, input_size=(64, 64), camera=K)
+    raw = encode_objects(spec, [(0, square_keypoints(20, 24))])
+    raw[raw[:, 18] > 0, 18] = 0.0  # the object's confidence logit
+    image = np.zeros((64, 64, 3), np.uint8)
+    plain = constant_model(tmp_path / "plain.onnx", spec, raw)
+    spec.conf_threshold = 0.6
+    strict = constant_model(tmp_path / "strict.onnx", spec, raw)
+    assert len(PoseEstimator(plain)(image)) == 1
+    assert PoseEstimator(strict)(image) == []
+    assert len(PoseEstimator(strict, conf=0.4)(image)) == 1
+    result = CliRunner().invoke(cli, ["info", str(strict)])
+    assert "conf_threshold: 0.6" in result.output
