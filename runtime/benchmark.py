@@ -234,6 +234,7 @@ def _pipeline_settings(estimator: PoseEstimator, images: list[np.ndarray]) -> di
         "input_size": list(estimator.spec.input_size),
         "images": len(images),
         "image_size": list(images[0].shape[:2]),
+        "conf": estimator.postprocessor.conf,
         "pnp": estimator.postprocessor.pnp.method,
         "pose": estimator.postprocessor.pose,
         "refine": estimator.refine,
@@ -276,6 +277,7 @@ def benchmark_postprocess(
         "classes": spec.num_classes,
         "objects": num_objects,
         "mean_detections": float(np.mean(found[warmup:])),
+        "conf": post.conf,
         "pnp": pnp_method,
         "pose": post.pose,
     }

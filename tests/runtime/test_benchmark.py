@@ -81,3 +81,13 @@ def test_cli_with_tta_counts_every_pass_of_the_network(tmp_path):
     report = json.loads(result.output)
     assert report["settings"]["passes"] == 3 and report["compute"]["gflops"] == 7.5
     assert "3 passes per image" in CliRunner().invoke(cli, [*args, "--tta"]).output
+
+
+def test_cli_records_the_threshold_it_ran_at_the_models_own(tmp_path):
+    spec = make_spec(2, input_size=(64, 64))
+    spec.conf_threshold = 0.45
+    model = constant_model(tmp_path / "m.onnx", spec, np.zeros((spec.num_predictors, 21)))
+    args = ["benchmark", str(model), "--runs", "2", "--warmup", "0", "--threads", "1", "--json"]
+    result = CliRunner().invoke(cli, args)
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["settings"]["conf"] == 0.45
