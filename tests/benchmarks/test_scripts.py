@@ -239,3 +239,19 @@ def test_false_detections_counts_absent_objects_per_threshold(tmp_path, lmo_dir)
     assert high["false_per_frame"] <= low["false_per_frame"]
     text = (tmp_path / "fd.md").read_text()
     assert "--objects 6 --objects-per-image 1-1" in text and text.count("\n| ") == 3
+
+
+def test_depth_ranges_are_percentiles_of_the_ground_truth_depths(tmp_path):
+    example = SCRIPTS.parent / "examples" / "lmo_synth"
+    run_script("depth_ranges.py", "--set", f"{example}:test", "--out", str(tmp_path))
+    rows = json.loads((tmp_path / "depth_ranges.json").read_text())["rows"]
+    gt = json.loads((example / "test" / "000000" / "scene_gt.json").read_text())
+    depths: dict[int, list[float]] = {}
+    for instances in gt.values():
+        for instance in instances:
+            depths.setdefault(instance["obj_id"], []).append(instance["cam_t_m2c"][2])
+    assert [r["obj_id"] for r in rows] == sorted(depths)
+    for r in rows:
+        assert r["n"] == len(depths[r["obj_id"]])
+        assert r["median"] == np.median(depths[r["obj_id"]])
+        assert r["p5"] <= r["median"] <= r["p95"]
