@@ -22,6 +22,7 @@ from .options import (
     MODEL_ARGUMENT,
     model_options,
     split_options,
+    threshold_note,
     timing_summary,
     track_options,
     track_refinement,
@@ -93,8 +94,8 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detec
         report = evaluation.evaluate(dataset, detect, target_list, bar, names)
     click.echo(report.table(), err=to_stdout)
     click.echo(
-        f"{count(len(frames), 'image')}, {count(report.pooled.instances, 'instance')}; "
-        f"{timing_summary(timings)}",
+        f"{count(len(frames), 'image')}, {count(report.pooled.instances, 'instance')} "
+        f"({threshold_note(estimator, conf)}); {timing_summary(timings)}",
         err=to_stdout,
     )
     if to_stdout:

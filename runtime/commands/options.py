@@ -11,7 +11,7 @@ import numpy as np
 from .. import checks
 from ..contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS
 from ..errors import OptionError
-from ..estimator import TTA_SHIFTS
+from ..estimator import TTA_SHIFTS, PoseEstimator
 from ..model import BACKENDS, MAX_THREADS
 from ..openvino_backend import DEFAULT_PRECISION, OPENVINO_PRECISIONS
 from ..pnp import PNP_METHODS
@@ -116,6 +116,16 @@ def track_refinement(track: bool, refine: str | None) -> str | None:
     if refine == "lm":
         raise click.UsageError("--track follows objects by --refine region, not lm")
     return "region"
+
+
+def threshold_note(estimator: PoseEstimator, given: float | None) -> str:
+    """``conf 0.45, the model's`` (or ``default``, or nothing more when ``--conf`` was
+    given): the score threshold a run used, for its summary line."""
+    conf = estimator.postprocessor.conf
+    if given is not None:
+        return f"conf {conf:g}"
+    origin = "default" if estimator.spec.conf_threshold is None else "the model's"
+    return f"conf {conf:g}, {origin}"
 
 
 def timing_summary(timings: list[dict[str, float]]) -> str:

@@ -35,6 +35,7 @@ from .console import (
 from .options import (
     MODEL_ARGUMENT,
     model_options,
+    threshold_note,
     timing_summary,
     track_options,
     track_refinement,
@@ -104,7 +105,7 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
         poses = Tracker(estimator, detect_every) if track else estimator
         run = _Run(poses, cameras, outputs, verbose)
         run.loop(inputs, stop)
-        run.report(folder, inputs.skipped)
+        run.report(folder, inputs.skipped, threshold_note(estimator, conf))
     if run.failures:
         raise SystemExit(1)
 
@@ -206,11 +207,13 @@ class _Run:
         self.timings.append(timings)
         self.detections += len(detections)
 
-    def report(self, folder: Path, skipped: list[str]) -> None:
-        """The summary line, where the results are, and the skipped and failed inputs."""
+    def report(self, folder: Path, skipped: list[str], threshold: str) -> None:
+        """The summary line (``threshold``: ``threshold_note``), where the results are, and
+        the skipped and failed inputs."""
         click.echo(
             f"{count(len(self.timings), 'image')}, {count(self.detections, 'detection')}, "
-            f"{len(self.failures)} failed, {len(skipped)} skipped; {timing_summary(self.timings)}"
+            f"{len(self.failures)} failed, {len(skipped)} skipped ({threshold}); "
+            f"{timing_summary(self.timings)}"
         )
         click.echo(f"Results in {shown(folder)}")
         list_problems("Skipped", skipped)

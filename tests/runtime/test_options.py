@@ -3,6 +3,7 @@
 import math
 import threading
 
+import cv2
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -139,3 +140,16 @@ def test_the_models_conf_threshold_is_the_default_and_conf_overrides_it(tmp_path
     assert len(PoseEstimator(strict, conf=0.4)(image)) == 1
     result = CliRunner().invoke(cli, ["info", str(strict)])
     assert "conf_threshold: 0.6" in result.output
+    images = tmp_path / "images"
+    images.mkdir()
+    cv2.imwrite(str(images / "a.png"), image)
+    for model, args, says in [
+        (strict, [], "0 detections, 0 failed, 0 skipped (conf 0.6, the model's)"),
+        (strict, ["--conf", "0.4"], "1 detection, 0 failed, 0 skipped (conf 0.4)"),
+        (plain, [], "1 detection, 0 failed, 0 skipped (conf 0.25, default)"),
+    ]:
+        out = tmp_path / f"out{len(args)}{model.stem}"
+        result = CliRunner().invoke(
+            cli, ["predict", str(model), str(images), "--out", str(out), *args]
+        )
+        assert result.exit_code == 0 and says in result.output, result.output
