@@ -27,23 +27,20 @@ from _common import (
     RESULTS,
     cpu_label,
     evaluated,
+    selection_sources,
     synth_command,
     write_results,
 )
 
-from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.evaluation import read_targets
 
 SCORES = ("recall", "proj_5px", "add_s_01d")
 
 
 def sources(sets: list[Path], train_blocks: bool) -> list:
     """(name, dataset, targets) of each rendered set, then the real train_blocks frames."""
-    rendered = [(str(root), BopDataset(root, "train_pbr"), None) for root in sets]
-    real = BopDataset(LMO, "test", LMO / "splits" / "train_blocks.txt")
-    targets = read_targets(LMO / "test_targets_bop19.json")
-    return rendered + ([("train_blocks", real, targets)] if train_blocks else [])
+    real, *rendered = selection_sources(sets)
+    return rendered + ([real] if train_blocks else [])
 
 
 def scores(model: Path, conf: float, source, args) -> dict:

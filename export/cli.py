@@ -16,6 +16,7 @@ import click
 import numpy as np
 from tqdm import tqdm
 
+from bislim6d.runtime.commands.options import Probability
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.errors import Bislim6dError
 
@@ -421,8 +422,8 @@ def average(checkpoints: tuple[str, ...], out_path: str, bn_batches: int, force:
     click.echo(f"wrote {out}  (mean of {len(states)} checkpoints' EMA weights{statistics})")
 
 
-class ThresholdType(click.ParamType):
-    """A score threshold from 0 to 1, or ``none``."""
+class ThresholdType(Probability):
+    """A score threshold from 0 to 1 (the runtime's ``--conf`` type), or ``none``."""
 
     name = "FLOAT 0..1|none"
 
@@ -430,12 +431,9 @@ class ThresholdType(click.ParamType):
         if isinstance(value, str) and value.lower() == "none":
             return None
         try:
-            number = float(value)
-        except (TypeError, ValueError):
-            number = float("nan")
-        if not 0 <= number <= 1:
+            return super().convert(value, param, ctx)
+        except click.BadParameter:
             self.fail(f"{value!r} is not a number from 0 to 1 or 'none'", param, ctx)
-        return number
 
 
 @click.command()

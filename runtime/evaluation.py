@@ -341,13 +341,12 @@ def evaluate(
     points = MetricPoints(dataset.root, dataset.objects)
     frames = frames_to_evaluate(dataset, targets) if frames is None else frames
     results = []
-    false: dict[int, int] = {}
+    false: Counter[int] = Counter()
     count = 0
     for frame in frames:
         detections = _detections(detect, frame)
         results += evaluate_frame(frame, detections, dataset, points, targets)
-        for obj, n in false_detections(frame, detections).items():
-            false[obj] = false.get(obj, 0) + n
+        false.update(false_detections(frame, detections))
         count += 1
     return EvaluationReport.of(results, names, count, dict(sorted(false.items())))
 
