@@ -9,6 +9,7 @@ over the posed instances (pooled), and the median end-to-end ms.
 Writes benchmarks/results/pose_modes.{md,json}.
 
 Usage: python benchmarks/pose_modes.py MODEL [MODEL ...] [--threads 2] [--runs 100] [--append]
+       [--out DIR]
 """
 
 from __future__ import annotations
@@ -50,9 +51,9 @@ def model_key(model: Path) -> str:
     return os.path.relpath(model.resolve(), REPO)
 
 
-def earlier_rows(models: list[Path]) -> list[dict]:
-    """The rows of pose_modes.json that are not of ``models`` (to be measured again)."""
-    path = RESULTS / "pose_modes.json"
+def earlier_rows(models: list[Path], out: Path) -> list[dict]:
+    """The rows of ``out``/pose_modes.json that are not of ``models`` (to be measured again)."""
+    path = out / "pose_modes.json"
     if not path.is_file():
         return []
     again = {model_key(model) for model in models}
@@ -69,8 +70,9 @@ def main() -> None:
         action="store_true",
         help="keep the rows of other models from the existing pose_modes.json",
     )
+    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
     args = parser.parse_args()
-    rows = earlier_rows(args.models) if args.append else []
+    rows = earlier_rows(args.models, args.out) if args.append else []
     for model in args.models:
         spec = load_model(model, threads=1)[1]
         modes = POSE_MODES if spec.direct_pose else ("pnp",)
@@ -101,7 +103,7 @@ def main() -> None:
             f"{r['add_s_01d']:.1f} | {r['5cm5deg']:.1f} | {r['median_depth_pct']:.1f} | "
             f"{r['median_rot_deg']:.1f} | {r['ms']:.1f} |"
         )
-    write_results("pose_modes", {"rows": rows, "threads": args.threads}, lines)
+    write_results("pose_modes", {"rows": rows, "threads": args.threads}, lines, args.out)
 
 
 if __name__ == "__main__":

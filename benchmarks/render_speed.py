@@ -7,7 +7,7 @@ times the stages of one process. The machine's load average is recorded because 
 jobs share its 2 cores.
 
 Usage: python benchmarks/render_speed.py [--n 400] [--workers 1 2] [--scenes tabletop float]
-       [--lmo DIR]
+       [--lmo DIR] [--out DIR]
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import SHARED, write_results
+from _common import RESULTS, SHARED, write_results
 
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.backgrounds import find_backgrounds
@@ -97,6 +97,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--scenes", nargs="+", choices=sorted(SCENES), default=list(SCENES))
     parser.add_argument("--lmo", type=Path, default=SHARED / "data" / "lmo")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
     args = parser.parse_args()
     objects = load_objects(args.lmo / "models")
     load_before = os.getloadavg()
@@ -153,7 +154,7 @@ def main() -> None:
     for scene, times in stages.items():
         lines += ["", f"Stages of `{scene}`, one process, ms per image:", ""]
         lines += [f"- {k}: {v:.1f}" for k, v in times.items()]
-    write_results("render_speed", result, lines)
+    write_results("render_speed", result, lines, args.out)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ augmentation, forward, backward, gradient averaging and the optimiser step are a
 counted. Writes ``benchmarks/results/train_processes.{md,json}``.
 
 Usage: python benchmarks/train_processes.py [--processes 2] [--batch 8] [--epoch-size 64]
-       [--input-size 480x640] [--epochs 3]
+       [--input-size 480x640] [--epochs 3] [--out DIR]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from _common import REPO, write_results
+from _common import REPO, RESULTS, write_results
 
 
 def train_seconds(out: Path, processes: int, args: argparse.Namespace) -> float:
@@ -55,6 +55,7 @@ def main() -> None:
     parser.add_argument("--epoch-size", type=int, default=64)
     parser.add_argument("--input-size", default="480x640", help="HxW")
     parser.add_argument("--epochs", type=int, default=3)
+    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
     args = parser.parse_args()
     rows = []
     work = Path(tempfile.mkdtemp(prefix="bislim6d_ddp_"))
@@ -89,7 +90,8 @@ def main() -> None:
         f"{r['epoch_seconds']:.1f} | {r['frames_per_second']:.2f} |"
         for r in rows
     ]
-    write_results("train_processes", {"settings": vars(args), "rows": rows}, lines)
+    settings = {key: value for key, value in vars(args).items() if key != "out"}
+    write_results("train_processes", {"settings": settings, "rows": rows}, lines, args.out)
 
 
 if __name__ == "__main__":

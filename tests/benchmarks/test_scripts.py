@@ -10,6 +10,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 from bislim6d.export.nn.model import NETWORKS
 from bislim6d.runtime.estimator import PoseEstimator
@@ -255,3 +256,48 @@ def test_depth_ranges_are_percentiles_of_the_ground_truth_depths(tmp_path):
         assert r["n"] == len(depths[r["obj_id"]])
         assert r["median"] == np.median(depths[r["obj_id"]])
         assert r["p5"] <= r["median"] <= r["p95"]
+
+
+def test_pose_modes_scores_each_mode_as_eval_does(tmp_path, lmo_dir):
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100_int8.onnx"
+    run_script("pose_modes.py", str(model), "--threads", "1", "--runs", "2",
+               "--out", str(tmp_path))  # fmt: skip
+    rows = {r["pose"]: r for r in json.loads((tmp_path / "pose_modes.json").read_text())["rows"]}
+    assert list(rows) == ["pnp", "direct", "fused"]
+    evaluated = subprocess.run(
+        [*CLI, "eval", str(model), str(lmo_dir), "--split", "test",
+         "--split-file", str(lmo_dir / "splits" / "val_blocks.txt"),
+         "--targets", str(lmo_dir / "test_targets_bop19.json"), "--max-per-class", "1",
+         "--threads", "1", "--pose", "direct", "--json", "-"],
+        capture_output=True, text=True, check=True, timeout=300,
+    )  # fmt: skip
+    mean = json.loads(evaluated.stdout[evaluated.stdout.index("{") :])["mean"]
+    assert rows["direct"]["add_s_01d"] == pytest.approx(100 * mean["add_s_01d"])
+    assert rows["direct"]["recall"] == rows["fused"]["recall"]  # one detector, other poses
+    assert all(r["ms"] > 0 for r in rows.values())
+    assert (tmp_path / "pose_modes.md").read_text().count("\n| ") == 1 + len(rows)
+
+
+def test_render_speed_times_the_whole_pipeline_and_its_stages(tmp_path, lmo_dir):
+    run_script("render_speed.py", "--n", "2", "--workers", "1", "--scenes", "float",
+               "--lmo", str(lmo_dir), "--out", str(tmp_path))  # fmt: skip
+    record = json.loads((tmp_path / "render_speed.json").read_text())
+    run = record["runs"]["float/1"]
+    assert run["images_per_s"] == pytest.approx(2 / run["seconds"])
+    assert run["cpu_s_per_image"] > 0
+    assert set(record["stage_ms_one_process"]["float"]) == {
+        "scene", "render", "masks", "composite", "write"
+    }  # fmt: skip
+    assert "--n 2 --workers 1 --scenes float" in (tmp_path / "render_speed.md").read_text()
+
+
+def test_train_processes_trains_with_one_process_and_with_torchrun(tmp_path):
+    run_script("train_processes.py", "--processes", "2", "--batch", "2", "--epoch-size", "4",
+               "--input-size", "64x64", "--epochs", "2", "--out", str(tmp_path))  # fmt: skip
+    record = json.loads((tmp_path / "train_processes.json").read_text())
+    one, two = record["rows"]
+    assert (one["processes"], two["processes"]) == (1, 2)
+    assert (one["batch_per_process"], two["batch_per_process"]) == (2, 1)
+    for row in (one, two):
+        assert row["frames_per_second"] == pytest.approx(4 / row["epoch_seconds"])
+    assert record["settings"]["epochs"] == 2 and "out" not in record["settings"]
