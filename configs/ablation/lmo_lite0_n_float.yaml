@@ -9,7 +9,10 @@
 # Fixed before it runs: no validation while training; the last epoch exported (fp32) and
 # scored once on val_blocks with accuracy_levers.md's command, next to the table-top row
 # (14.2% 2D / 5.1% ADD(-S), 2026-12-17, on an older CPU and code whose losses agree to
-# rounding). An ablation row only: nothing ships from it.
+# rounding). An ablation row only: nothing ships from it. Its table-top twin runs beside it
+# on the same machine, with the same code, so that the pair is at an equal budget there:
+#   bislim6d train configs/lmo_lite0_n.yaml --no-val --out runs/train/lmo_lite0_n_rerun_zen5
+# scored the same way (it also shows how far a rerun of one config moves the scores).
 # Run: bislim6d train configs/ablation/lmo_lite0_n_float.yaml --no-val
 #   --out runs/train/lmo_lite0_n_float
 name: lmo_lite0_n_float
