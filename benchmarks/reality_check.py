@@ -7,7 +7,7 @@ silhouettes with the BOP annotations (``bbox_obj``, ``px_count_all`` in scene_gt
 which the BOP toolkit rendered independently from the same meshes and poses).
 Writes ``benchmarks/results/reality_check.{md,json}``.
 
-Usage: python benchmarks/reality_check.py [--images 6] [--out DIR]
+Usage: python benchmarks/reality_check.py [--images 6] [--out DIR] [--results DIR]
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _common import SHARED, write_results
+from _common import RESULTS, SHARED, write_results
 
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.objects import load_objects
@@ -48,7 +48,9 @@ def main() -> None:
     parser.add_argument("--lmo", type=Path, default=SHARED / "data" / "lmo")
     parser.add_argument("--scene", type=int, default=2)
     parser.add_argument("--images", type=int, default=6)
-    parser.add_argument("--out", type=Path, default=Path("/work/data_synth/reality_check"))
+    parser.add_argument("--out", type=Path, default=Path("/work/data_synth/reality_check"),
+                        help="folder of the overlay images")  # fmt: skip
+    parser.add_argument("--results", type=Path, default=RESULTS, help="folder of the results")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     data = BopDataset(args.lmo, split="test")
@@ -138,7 +140,7 @@ def main() -> None:
         f"Render + masks: {summary['render_and_masks_ms_per_image']:.1f} ms per image. "
         f"Overlays (outlines of the rendered silhouettes on the photos): {args.out}",
     ]
-    write_results("reality_check", summary, lines)
+    write_results("reality_check", summary, lines, args.results)
 
 
 def _bop_info(frame, inst: int) -> dict:

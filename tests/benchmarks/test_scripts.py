@@ -301,3 +301,15 @@ def test_train_processes_trains_with_one_process_and_with_torchrun(tmp_path):
     for row in (one, two):
         assert row["frames_per_second"] == pytest.approx(4 / row["epoch_seconds"])
     assert record["settings"]["epochs"] == 2 and "out" not in record["settings"]
+
+
+def test_reality_check_renders_the_real_frames_silhouettes_as_bop_does(tmp_path, lmo_dir):
+    run_script("reality_check.py", "--lmo", str(lmo_dir), "--images", "2",
+               "--out", str(tmp_path / "overlays"), "--results", str(tmp_path))  # fmt: skip
+    summary = json.loads((tmp_path / "reality_check.json").read_text())
+    assert summary["images"] == 2 and summary["instances_inside_image"] > 0
+    # the meshes at the ground-truth poses fill BOP's own boxes and pixel counts
+    assert summary["bbox_corner_diff_px"]["max"] <= 1
+    ratio = summary["px_count_all_ratio"]
+    assert 0.98 <= ratio["min"] <= ratio["max"] <= 1.02
+    assert len(list((tmp_path / "overlays").glob("*.png"))) == 2
