@@ -8,7 +8,7 @@ simulation against fp32, and the correlation of the two errors, for the keypoint
 confidence channels. Writes ``benchmarks/results/NAME.{md,json}`` (default
 fake_quant_fidelity).
 
-Usage: python benchmarks/fake_quant_fidelity.py CHECKPOINT.pt MODEL.onnx [--name NAME]
+Usage: python benchmarks/fake_quant_fidelity.py CHECKPOINT.pt MODEL.onnx [--name NAME] [--out DIR]
        (MODEL.onnx: the checkpoint's fp32 export, ``bislim6d export CHECKPOINT.pt``)
 """
 
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _common import calibration_folder, cpu_label, write_results
+from _common import RESULTS, calibration_folder, cpu_label, write_results
 
 from bislim6d.export.checkpoint import load_checkpoint, model_from_checkpoint
 from bislim6d.export.fake_quant import FakeQuantization
@@ -73,6 +73,7 @@ def main() -> None:
     parser.add_argument("checkpoint", type=Path)
     parser.add_argument("model", type=Path)
     parser.add_argument("--name", default="fake_quant_fidelity")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
     args = parser.parse_args()
     torch.set_num_threads(1)
     rows = comparison(raw_outputs(args))
@@ -93,8 +94,7 @@ def main() -> None:
             f"| {r['int8_vs_simulated']:.4f} | {r['correlation']:.3f} |"
         )
     data = {"checkpoint": str(args.checkpoint), "model": str(args.model), "rows": rows}
-    write_results(args.name, data, lines)
-    print("\n".join(lines))
+    write_results(args.name, data, lines, args.out)
 
 
 if __name__ == "__main__":

@@ -313,3 +313,37 @@ def test_reality_check_renders_the_real_frames_silhouettes_as_bop_does(tmp_path,
     ratio = summary["px_count_all_ratio"]
     assert 0.98 <= ratio["min"] <= ratio["max"] <= 1.02
     assert len(list((tmp_path / "overlays").glob("*.png"))) == 2
+
+
+def test_fake_quant_fidelity_compares_the_simulation_with_onnxruntime_int8(tmp_path, lmo_dir):
+    import torch
+
+    from bislim6d.export.checkpoint import save_checkpoint
+    from bislim6d.export.config import load_config
+    from bislim6d.export.nn.model import PoseNet
+
+    config_path = tmp_path / "tiny.yaml"
+    config_path.write_text(
+        "name: tiny\nnetwork: bislim\nsize: n\ninput_size: [96, 128]\nobj_ids: [1]\n"
+        f"data:\n  train: [{{root: {lmo_dir}, split: test}}]\n"  # the LM-O ape's mesh
+    )
+    config = load_config(config_path)
+    torch.manual_seed(0)
+    net = PoseNet(config.network_config()).eval()
+    with torch.no_grad():  # convolutions that keep the signal's scale, so that outputs vary
+        for module in net.modules():
+            if isinstance(module, torch.nn.Conv2d):
+                torch.nn.init.kaiming_normal_(module.weight, nonlinearity="relu")
+    state = {"config": config.to_dict(), "model": net.state_dict(), "ema": net.state_dict()}
+    checkpoint, model = tmp_path / "tiny.pt", tmp_path / "tiny.onnx"
+    save_checkpoint({**state, "epoch": 0}, checkpoint)
+    export = [*CLI, "export", str(checkpoint), "--out", str(model)]
+    subprocess.run(export, check=True, capture_output=True, timeout=300)
+    run_script("fake_quant_fidelity.py", str(checkpoint), str(model), "--name", "fq",
+               "--out", str(tmp_path))  # fmt: skip
+    rows = json.loads((tmp_path / "fq.json").read_text())["rows"]
+    assert set(rows) == {"keypoints", "confidence"}
+    for r in rows.values():
+        assert r["int8_vs_fp32"] > 0 and r["simulated_vs_fp32"] > 0
+        assert r["correlation"] > 0.1  # the simulation errs the way INT8 does
+    assert (tmp_path / "fq.md").read_text().count("\n| ") == 3
