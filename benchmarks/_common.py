@@ -3,6 +3,7 @@ how results are written (``benchmarks/results/NAME.{json,md}``)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -46,6 +47,12 @@ def cpu_label() -> str:
     (INT8 arithmetic and all timings depend on it)."""
     machine = machine_info()
     return f"{machine['cpu']} ({machine['isa'][-1] if machine['isa'] else 'no notable ISA read'})"
+
+
+def add_results_option(parser: argparse.ArgumentParser, flag: str = "--out") -> None:
+    """The option naming the folder that ``write_results`` writes to (default
+    benchmarks/results), so that a test or trial run need not overwrite the recorded ones."""
+    parser.add_argument(flag, type=Path, default=RESULTS, help="folder of the results")
 
 
 def write_results(name: str, data: dict, markdown_lines: list[str], out: Path = RESULTS) -> None:

@@ -13,10 +13,9 @@ Usage: python benchmarks/depth_ranges.py --set ROOT:SPLIT[:SPLIT_FILE] [--set ..
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
-from _common import RESULTS, write_results
+from _common import add_results_option, write_results
 
 from bislim6d.runtime.bop import BopDataset
 
@@ -40,7 +39,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", action="append", required=True)
     parser.add_argument("--name", default="depth_ranges")
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    add_results_option(parser)
     args = parser.parse_args()
     rows = []
     for text in args.set:

@@ -16,7 +16,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from _common import REPO, RESULTS, SHARED, write_results
+from _common import REPO, SHARED, add_results_option, write_results
 from tqdm import tqdm
 
 from bislim6d.runtime.bop import BopDataset, Frame
@@ -82,7 +82,7 @@ def main() -> None:
     parser.add_argument("--lmo", type=Path, default=SHARED / "data" / "lmo")
     parser.add_argument("--conf", type=float, default=DEFAULT_CONF)
     parser.add_argument("--frames", type=int, help="Only the first FRAMES val frames.")
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    add_results_option(parser)
     args = parser.parse_args()
     dataset = BopDataset(args.lmo, "test", args.lmo / "splits" / "val.txt")
     targets = read_targets(args.lmo / "test_targets_bop19.json")

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from _common import RESULTS, calibration_folder, cpu_label, write_results
+from _common import add_results_option, calibration_folder, cpu_label, write_results
 
 from bislim6d.export.checkpoint import load_checkpoint, model_from_checkpoint
 from bislim6d.export.fake_quant import FakeQuantization
@@ -73,7 +73,7 @@ def main() -> None:
     parser.add_argument("checkpoint", type=Path)
     parser.add_argument("model", type=Path)
     parser.add_argument("--name", default="fake_quant_fidelity")
-    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
+    add_results_option(parser)
     args = parser.parse_args()
     torch.set_num_threads(1)
     rows = comparison(raw_outputs(args))

@@ -24,7 +24,7 @@ from pathlib import Path
 from _common import (
     LMO,
     REPO,
-    RESULTS,
+    add_results_option,
     cpu_label,
     evaluated,
     selection_sources,
@@ -98,7 +98,7 @@ def main() -> None:
     parser.add_argument("--max-per-class", type=int)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--name", default="false_detections")
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    add_results_option(parser)
     args = parser.parse_args()
     if not args.set and not args.train_blocks:
         parser.error("give at least one --set DIR or --train-blocks")

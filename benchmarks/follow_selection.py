@@ -21,7 +21,7 @@ import os
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from _common import REPO, RESULTS, cpu_label, synth_command, write_results
+from _common import REPO, add_results_option, cpu_label, synth_command, write_results
 from region_refine import sequence_scores
 
 from bislim6d.runtime.region import RegionSettings
@@ -50,7 +50,7 @@ def main() -> None:
     parser.add_argument("--detect-every", type=int, default=10)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--name", default="follow_selection")
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    add_results_option(parser)
     args = parser.parse_args()
     choices = [FOLLOW_SETTINGS] + [follow_settings(o) for o in args.settings]
     rows, labels = [], []

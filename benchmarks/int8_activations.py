@@ -28,7 +28,7 @@ import onnxruntime as ort
 import torch
 from _common import (
     REPO,
-    RESULTS,
+    add_results_option,
     alternating_medians,
     calibration_folder,
     cpu_label,
@@ -73,7 +73,7 @@ def main() -> None:
     parser.add_argument("--backbone", choices=BACKBONES, default="cspdarknet")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--rounds", type=int, default=6)
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    add_results_option(parser)
     parser.add_argument("--name", help="results file name [int8_activations(_BACKBONE)]")
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bislim6d_int8_act_"))

@@ -19,7 +19,7 @@ import json
 import os
 from pathlib import Path
 
-from _common import LMO, REPO, RESULTS, score_val_blocks, write_results
+from _common import LMO, REPO, add_results_option, score_val_blocks, write_results
 
 from bislim6d.runtime.benchmark import benchmark_estimator
 from bislim6d.runtime.estimator import PoseEstimator
@@ -70,7 +70,7 @@ def main() -> None:
         action="store_true",
         help="keep the rows of other models from the existing pose_modes.json",
     )
-    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
+    add_results_option(parser)
     args = parser.parse_args()
     rows = earlier_rows(args.models, args.out) if args.append else []
     for model in args.models:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _common import RESULTS, SHARED, write_results
+from _common import SHARED, add_results_option, write_results
 
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.objects import load_objects
@@ -50,7 +50,7 @@ def main() -> None:
     parser.add_argument("--images", type=int, default=6)
     parser.add_argument("--out", type=Path, default=Path("/work/data_synth/reality_check"),
                         help="folder of the overlay images")  # fmt: skip
-    parser.add_argument("--results", type=Path, default=RESULTS, help="folder of the results")
+    add_results_option(parser, "--results")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     data = BopDataset(args.lmo, split="test")

@@ -30,7 +30,13 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from _common import REPO, RESULTS, selection_sources, synth_command, write_results
+from _common import (
+    REPO,
+    add_results_option,
+    selection_sources,
+    synth_command,
+    write_results,
+)
 
 from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.detection import Detection
@@ -128,7 +134,7 @@ def main() -> None:
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--frames", type=int, help="only the first N frames of each set")
-    parser.add_argument("--out", type=Path, default=RESULTS)
+    add_results_option(parser)
     parser.add_argument("--settings", type=parse_settings, nargs="*", default=[])
     args = parser.parse_args()
     rows = []

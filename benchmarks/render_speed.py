@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import RESULTS, SHARED, write_results
+from _common import SHARED, add_results_option, write_results
 
 from bislim6d.export.synth.annotate import instance_masks
 from bislim6d.export.synth.backgrounds import find_backgrounds
@@ -97,7 +97,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--scenes", nargs="+", choices=sorted(SCENES), default=list(SCENES))
     parser.add_argument("--lmo", type=Path, default=SHARED / "data" / "lmo")
-    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
+    add_results_option(parser)
     args = parser.parse_args()
     objects = load_objects(args.lmo / "models")
     load_before = os.getloadavg()

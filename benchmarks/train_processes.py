@@ -22,7 +22,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from _common import REPO, RESULTS, write_results
+from _common import REPO, add_results_option, write_results
 
 
 def train_seconds(out: Path, processes: int, args: argparse.Namespace) -> float:
@@ -55,7 +55,7 @@ def main() -> None:
     parser.add_argument("--epoch-size", type=int, default=64)
     parser.add_argument("--input-size", default="480x640", help="HxW")
     parser.add_argument("--epochs", type=int, default=3)
-    parser.add_argument("--out", type=Path, default=RESULTS, help="folder of the results")
+    add_results_option(parser)
     args = parser.parse_args()
     rows = []
     work = Path(tempfile.mkdtemp(prefix="bislim6d_ddp_"))
