@@ -11,7 +11,7 @@ absent objects and duplicates). Sets that choose a threshold, never val_blocks.
 Writes ``benchmarks/results/NAME.{md,json}`` (default false_detections).
 
 Usage: python benchmarks/false_detections.py MODEL [MODEL ...] --set DIR [--set DIR ...]
-       [--train-blocks] [--conf 0.25 0.35 0.45 0.55] [--max-per-class N] [--threads 2]
+       [--train-blocks] [--conf 0.25 0.35 0.45 0.55] [--max-per-class N (0: none)] [--threads 2]
        [--name NAME] [--out DIR]
 """
 
@@ -54,6 +54,7 @@ def scores(model: Path, conf: float, source, args) -> dict:
         "model": os.path.relpath(model.resolve(), REPO),
         "set": name,
         "conf": conf,
+        "max_per_class": estimator.postprocessor.max_per_class,  # None: no limit
         **{k: 100 * report.mean[k] for k in SCORES},
         "false_per_frame": report.false_per_frame,
         "frames": report.frames,
@@ -67,23 +68,26 @@ def report_lines(rows: list[dict], args) -> list[str]:
     flags = "".join(f" --set {root}" for root in args.set)
     flags += " --train-blocks" if args.train_blocks else ""
     flags += f" --conf {' '.join(f'{c:g}' for c in args.conf)}"
-    flags += f" --max-per-class {args.max_per_class}" if args.max_per_class else ""
+    flags += "" if args.max_per_class is None else f" --max-per-class {args.max_per_class}"
     lines = [
         f"# False detections against the confidence threshold ({cpu_label()})",
         "",
         f"`python benchmarks/false_detections.py {models}{flags} --threads {args.threads}`: "
         "recall, 2D projection 5 px and ADD(-S) 0.1 d in percent (means over the objects "
-        "present), false detections per frame (absent objects and duplicates). Sets:",
+        "present), false detections per frame (absent objects and duplicates); per class: "
+        "the most detections of one object kept per image (the model's unless "
+        "`--max-per-class` is given; - for no limit). Sets:",
         "",
         *(f"- `{synth_command(root)}`" for root in args.set),
         *([f"- `{LMO.name}` train_blocks frames, BOP19 targets"] if args.train_blocks else []),
         "",
-        "| model | set | conf | recall | 2D proj 5 px | ADD(-S) | false / frame |",
-        "|---|---|---:|---:|---:|---:|---:|",
+        "| model | set | conf | per class | recall | 2D proj 5 px | ADD(-S) | false / frame |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append(
-            f"| `{r['model']}` | `{r['set']}` | {r['conf']:g} | {r['recall']:.1f} | "
+            f"| `{r['model']}` | `{r['set']}` | {r['conf']:g} | {r['max_per_class'] or '-'} | "
+            f"{r['recall']:.1f} | "
             f"{r['proj_5px']:.1f} | {r['add_s_01d']:.1f} | {r['false_per_frame']:.2f} |"
         )
     return lines

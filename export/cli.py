@@ -440,30 +440,46 @@ class ThresholdType(Probability):
 @click.argument("model", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.argument("conf", type=ThresholdType())
 @click.option(
+    "--max-per-class", type=click.IntRange(0), default=None, metavar="N",
+    help="Also store the most detections of each class MODEL keeps per image (1 for "
+    "datasets with one instance per object, like LM-O); 0 removes the limit "
+    "[default: MODEL's stays].",
+)  # fmt: skip
+@click.option(
     "--out",
     type=click.Path(dir_okay=False, path_type=Path),
     help="Write the model here instead of replacing MODEL.",
 )
 @click.option("--force", is_flag=True, help="Overwrite an existing --out file.")
-def threshold(model: Path, conf: float | None, out: Path | None, force: bool) -> None:
+def threshold(
+    model: Path, conf: float | None, max_per_class: int | None, out: Path | None, force: bool
+) -> None:
     """Set the score threshold MODEL runs at when --conf is not given.
 
     CONF is stored in MODEL's metadata (conf_threshold, docs/model_format.md); predict,
     eval, benchmark and PoseEstimator use it unless told otherwise; 'none' removes it
     (0.25 again). Choose it on scenes like the ones the model will see, e.g. with
-    benchmarks/false_detections.py. MODEL is replaced atomically unless --out is given.
+    benchmarks/false_detections.py. --max-per-class is stored the same way
+    (max_per_class) and used when --max-per-class is not given to those. MODEL is
+    replaced atomically unless --out is given.
     """
-    from .onnx_export import set_conf_threshold
+    from .onnx_export import set_run_defaults
 
     target = out or model
     if out is not None:
         check_output(out, force)
+    changes = {"conf_threshold": conf}
+    if max_per_class is not None:
+        changes["max_per_class"] = max_per_class or None
     try:
-        spec = set_conf_threshold(model, conf, target)
+        spec = set_run_defaults(model, target, **changes)
     except INPUT_ERRORS as exc:
         raise CommandError(str(exc)) from None
+    limit = "no limit" if spec.max_per_class is None else f"at most {spec.max_per_class}"
     click.echo(
-        f"{target}: conf_threshold {spec.default_conf:g}" + (" (default)" if conf is None else "")
+        f"{target}: conf_threshold {spec.default_conf:g}"
+        + (" (default)" if conf is None else "")
+        + f", {limit} per class"
     )
 
 

@@ -124,9 +124,10 @@ def write_onnx(proto: onnx.ModelProto, spec: ModelSpec, path: Path) -> None:
     tmp.replace(path)
 
 
-def set_conf_threshold(model: Path, conf: float | None, out: Path) -> ModelSpec:
-    """Write ``model`` to ``out`` (which may be ``model``) with ``conf_threshold`` set to
-    ``conf`` (None removes it); its graph and other metadata unchanged. Returns the spec.
+def set_run_defaults(model: Path, out: Path, **fields: object) -> ModelSpec:
+    """Write ``model`` to ``out`` (which may be ``model``) with the metadata ``fields``
+    (``conf_threshold``, ``max_per_class``: the defaults it runs at; None removes one)
+    replaced; its graph and other metadata unchanged. Returns the spec.
 
     Raises:
         ModelFormatError: ``model`` is not a readable bislim6d ONNX model.
@@ -136,7 +137,7 @@ def set_conf_threshold(model: Path, conf: float | None, out: Path) -> ModelSpec:
     except Exception as exc:  # onnx raises DecodeError, OSError, ...
         raise ModelFormatError(f"{model}: not a readable ONNX model ({exc})") from None
     metadata = {p.key: p.value for p in proto.metadata_props}
-    spec = dataclasses.replace(ModelSpec.from_metadata(metadata, str(model)), conf_threshold=conf)
+    spec = dataclasses.replace(ModelSpec.from_metadata(metadata, str(model)), **fields)
     spec.validate(str(model))
     write_onnx(proto, spec, out)
     return spec

@@ -235,6 +235,7 @@ def _pipeline_settings(estimator: PoseEstimator, images: list[np.ndarray]) -> di
         "images": len(images),
         "image_size": list(images[0].shape[:2]),
         "conf": estimator.postprocessor.conf,
+        "max_per_class": estimator.postprocessor.max_per_class,
         "pnp": estimator.postprocessor.pnp.method,
         "pose": estimator.postprocessor.pose,
         "refine": estimator.refine,

@@ -94,6 +94,9 @@ class ModelSpec:
             ``DIRECT_POSE_CHANNELS``, format 2), or None for a keypoints-only model.
         conf_threshold: the score threshold the model recommends (chosen for it, e.g. on
             scenes where only some of its objects appear), or None for ``DEFAULT_CONF``.
+        max_per_class: the most instances of one object an image of the model's dataset
+            holds (1 for LM-O), the default limit on detections per class; None for no
+            limit.
     """
 
     class_names: list[str]
@@ -110,6 +113,7 @@ class ModelSpec:
     keypoint_order: str = KEYPOINT_ORDER
     direct_pose: str | None = None
     conf_threshold: float | None = None
+    max_per_class: int | None = None
 
     @property
     def num_classes(self) -> int:
@@ -156,8 +160,9 @@ class ModelSpec:
         values["bislim6d_format"] = self.format_version
         if self.direct_pose is None:
             del values["direct_pose"]  # a keypoints-only model stays a format-1 file
-        if self.conf_threshold is None:
-            del values["conf_threshold"]
+        for optional in ("conf_threshold", "max_per_class"):
+            if values[optional] is None:
+                del values[optional]
         return {k: json.dumps(v) for k, v in values.items()}
 
     @classmethod
@@ -199,6 +204,10 @@ class ModelSpec:
             )
         if self.conf_threshold is not None and not 0 <= self.conf_threshold <= 1:
             problems.append(f"conf_threshold must be from 0 to 1, got {self.conf_threshold!r}")
+        if self.max_per_class is not None and not (
+            _is_int(self.max_per_class) and self.max_per_class >= 1
+        ):
+            problems.append(f"max_per_class must be an integer >= 1, got {self.max_per_class!r}")
         if self.camera_matrix is not None:
             problem = camera_problem(np.asarray(self.camera_matrix, np.float64))
             if problem is not None:

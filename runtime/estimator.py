@@ -54,7 +54,8 @@ class PoseEstimator:
             ``TTA_SHIFTS`` and fuse all passes' candidates in one NMS (about
             ``len(TTA_SHIFTS)`` times the preprocess and inference time).
         max_per_class: at most this many detections of each class per image (the
-            best-scoring after NMS); None (default) for no limit.
+            best-scoring after NMS); None (default) for the model's ``max_per_class``
+            (no limit where its metadata has none), 0 for no limit.
         backend: inference engine, one of ``model.BACKENDS`` (``openvino`` needs
             ``pip install "bislim6d[openvino]"``).
         precision: OpenVINO's inference precision, one of

@@ -109,6 +109,14 @@ def _conf_threshold(value: object) -> float | None:
     return float(value)
 
 
+def _max_per_class(value: object) -> int | None:
+    if value is None:
+        return None
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        raise FieldError("must be null or an integer >= 1")
+    return value
+
+
 def _text(value: object) -> str:
     if not isinstance(value, str):
         raise FieldError("must be a string")
@@ -130,6 +138,7 @@ _PARSERS: dict[str, Callable[[object], object]] = {
     "training": _training,
     "direct_pose": lambda v: None if v is None else _text(v),
     "conf_threshold": _conf_threshold,
+    "max_per_class": _max_per_class,
 }
 FIELDS = tuple(_PARSERS)  # in a fixed order, so the first bad field reported is always the same
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Sequence
+from numbers import Integral
 
 import numpy as np
 
@@ -42,8 +43,9 @@ class PostProcessor:
         iou: NMS IoU threshold on keypoint boxes, in [0, 1].
         pnp: the PnP solver.
         max_detections: at most this many detections per image (>= 1).
-        max_per_class: at most this many detections of each class (the best), None for
-            no limit.
+        max_per_class: at most this many detections of each class (the best); None for
+            the model's (``ModelSpec.max_per_class``, no limit where it has none), 0 for no
+            limit.
         pose: one of ``POSE_MODES``; None for ``pnp`` with keypoints-only models and
             ``DEFAULT_DIRECT_POSE`` with models that have direct channels.
 
@@ -66,7 +68,7 @@ class PostProcessor:
         self.iou = checks.probability("iou", iou)
         self.pnp = pnp or PnPSolver()
         self.max_detections = checks.count("max_detections", max_detections)
-        self.max_per_class = checks.optional_count("max_per_class", max_per_class)
+        self.max_per_class = _per_class_limit(max_per_class, spec)
         self.tables = grid_tables(spec)
         self._local = threading.local()
 
@@ -165,6 +167,19 @@ def _fused(pnp: Pose, direct: Pose, depth_mm: float, centre_mm: np.ndarray) -> P
     if not (pnp.ok and direct.ok):
         return pnp if pnp.ok else direct
     return Pose(pnp.R, with_depth(pnp.R, pnp.t, centre_mm, float(depth_mm)), True)
+
+
+def _per_class_limit(max_per_class: int | None, spec: ModelSpec) -> int | None:
+    """The limit on detections per class (None: none) that ``max_per_class`` asks for:
+    None for the model's, 0 for none; OptionError for anything else but a count."""
+    if max_per_class is None:
+        return spec.max_per_class
+    valid = isinstance(max_per_class, Integral) and not isinstance(max_per_class, bool)
+    if not valid or max_per_class < 0:
+        raise OptionError(
+            f"max_per_class must be 0 (no limit) or an integer of at least 1, got {max_per_class!r}"
+        )
+    return int(max_per_class) or None
 
 
 def _pose_mode(pose: str | None, spec: ModelSpec) -> str:

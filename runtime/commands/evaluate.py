@@ -95,7 +95,7 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detec
     click.echo(report.table(), err=to_stdout)
     click.echo(
         f"{count(len(frames), 'image')}, {count(report.pooled.instances, 'instance')} "
-        f"({threshold_note(estimator, conf)}); {timing_summary(timings)}",
+        f"({threshold_note(estimator, conf, max_per_class)}); {timing_summary(timings)}",
         err=to_stdout,
     )
     if to_stdout:

@@ -33,6 +33,7 @@ def info(model, as_json) -> None:
         "format": spec.format_version,
         "direct_pose": spec.direct_pose,
         "conf_threshold": spec.default_conf,
+        "max_per_class": spec.max_per_class,
         "classes": [
             {"name": n, "obj_id": o, "diameter_mm": round(float(d), 3), "symmetric": s}
             for n, o, d, s in zip(

@@ -50,9 +50,10 @@ REFINE_OPTION = click.option(
     "the model, made by `bislim6d contours`) [default: no refinement].",
 )  # fmt: skip
 MAX_PER_CLASS_OPTION = click.option(
-    "--max-per-class", type=click.IntRange(1), default=None, metavar="N",
+    "--max-per-class", type=click.IntRange(0), default=None, metavar="N",
     help="Keep at most N detections of each class per image, the best after NMS (1 for "
-    "datasets with one instance per object, like LM-O) [default: no limit].",
+    "datasets with one instance per object, like LM-O); 0: no limit [default: the model's "
+    "max_per_class (bislim6d info), else no limit].",
 )  # fmt: skip
 
 
@@ -118,14 +119,20 @@ def track_refinement(track: bool, refine: str | None) -> str | None:
     return "region"
 
 
-def threshold_note(estimator: PoseEstimator, given: float | None) -> str:
+def threshold_note(
+    estimator: PoseEstimator, given: float | None, given_per_class: int | None = None
+) -> str:
     """``conf 0.45, the model's`` (or ``default``, or nothing more when ``--conf`` was
-    given): the score threshold a run used, for its summary line."""
-    conf = estimator.postprocessor.conf
-    if given is not None:
-        return f"conf {conf:g}"
-    origin = "default" if estimator.spec.conf_threshold is None else "the model's"
-    return f"conf {conf:g}, {origin}"
+    given), then ``; at most 1 per class`` (and ``, the model's`` when the limit came from
+    the model) where one applied: the detection settings a run used, for its summary line."""
+    note = f"conf {estimator.postprocessor.conf:g}"
+    if given is None:
+        note += ", default" if estimator.spec.conf_threshold is None else ", the model's"
+    limit = estimator.postprocessor.max_per_class
+    if limit is not None:
+        note += f"; at most {limit} per class"
+        note += ", the model's" if given_per_class is None else ""
+    return note
 
 
 def timing_summary(timings: list[dict[str, float]]) -> str:

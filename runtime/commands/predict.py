@@ -105,7 +105,7 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
         poses = Tracker(estimator, detect_every) if track else estimator
         run = _Run(poses, cameras, outputs, verbose)
         run.loop(inputs, stop)
-        run.report(folder, inputs.skipped, threshold_note(estimator, conf))
+        run.report(folder, inputs.skipped, threshold_note(estimator, conf, max_per_class))
     if run.failures:
         raise SystemExit(1)
 

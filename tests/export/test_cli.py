@@ -203,7 +203,7 @@ def test_average_checks_its_output_before_the_work(checkpoint, tmp_path) -> None
     assert not (tmp_path / "mean.pt").exists()
 
 
-def test_threshold_sets_and_removes_a_models_conf_threshold(tmp_path) -> None:
+def test_threshold_sets_and_removes_a_models_conf_threshold_and_per_class_limit(tmp_path) -> None:
     import onnx
 
     from bislim6d.runtime.model import load_model
@@ -214,9 +214,15 @@ def test_threshold_sets_and_removes_a_models_conf_threshold(tmp_path) -> None:
     model = constant_model(tmp_path / "m.onnx", spec, np.zeros((spec.num_predictors, 21)))
     graph = onnx.load(str(model)).graph
     code, out, _ = run_main("threshold", model, "0.45")
-    assert code == 0 and out == [f"{model}: conf_threshold 0.45"]
+    assert code == 0 and out == [f"{model}: conf_threshold 0.45, no limit per class"]
     assert load_model(model, threads=1)[1].default_conf == 0.45
     assert onnx.load(str(model)).graph == graph
+    code, out, _ = run_main("threshold", model, "0.45", "--max-per-class", "1")
+    assert code == 0 and out == [f"{model}: conf_threshold 0.45, at most 1 per class"]
+    assert run_main("threshold", model, "0.5")[0] == 0  # the limit stays
+    assert load_model(model, threads=1)[1].max_per_class == 1
+    assert run_main("threshold", model, "0.45", "--max-per-class", "0")[0] == 0
+    assert load_model(model, threads=1)[1].max_per_class is None
     copy = tmp_path / "copy.onnx"
     assert run_main("threshold", model, "none", "--out", copy)[0] == 0
     assert load_model(copy, threads=1)[1].conf_threshold is None

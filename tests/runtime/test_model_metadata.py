@@ -105,6 +105,9 @@ def refused(values: dict[str, str]) -> str:
         ("conf_threshold", "true", "conf_threshold"),
         ("conf_threshold", "1.5", "conf_threshold"),
         ("conf_threshold", "NaN", "conf_threshold"),
+        ("max_per_class", "0", "max_per_class"),
+        ("max_per_class", "1.5", "max_per_class"),
+        ("max_per_class", "true", "max_per_class"),
     ],
 )
 def test_malformed_field_is_refused_naming_it(key, value, says):
@@ -129,7 +132,7 @@ def test_format_message_says_what_is_read():
 def test_a_keypoints_only_model_is_written_as_format_1():
     values = make_spec(2, input_size=(64, 64)).to_metadata()
     assert values["bislim6d_format"] == "1" and "direct_pose" not in values
-    assert "conf_threshold" not in values  # absent unless chosen
+    assert "conf_threshold" not in values and "max_per_class" not in values  # unless chosen
 
 
 def test_a_conf_threshold_is_read_back():
@@ -137,6 +140,12 @@ def test_a_conf_threshold_is_read_back():
     assert spec.default_conf == 0.25
     spec.conf_threshold = 0.45
     assert ModelSpec.from_metadata(spec.to_metadata()).default_conf == 0.45
+
+
+def test_a_per_class_limit_is_read_back():
+    spec = make_spec(2, input_size=(64, 64))
+    spec.max_per_class = 1
+    assert ModelSpec.from_metadata(spec.to_metadata()).max_per_class == 1
 
 
 def test_a_model_with_direct_channels_is_format_2_with_7_more_channels():

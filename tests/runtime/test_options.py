@@ -42,7 +42,7 @@ def model(tmp_path_factory):
         {"threads": 10**6},
         {"max_detections": 0},
         {"max_detections": 1.0},
-        {"max_per_class": 0},
+        {"max_per_class": 1.5},
         {"max_per_class": -1},
         {"tta": "yes"},
         {"refine": 1},
@@ -114,7 +114,7 @@ def test_last_timings_belong_to_the_calling_thread(model):
         ["--threads", "0"],
         ["--threads", "100000"],
         ["--max-det", "0"],
-        ["--max-per-class", "0"],
+        ["--max-per-class", "-1"],
         ["--max-per-class", "x"],
     ],
 )
@@ -123,6 +123,38 @@ def test_cli_refuses_bad_values(model, tmp_path, command, args):
     result = CliRunner().invoke(cli, [command, str(model), str(tmp_path), *args])
     assert result.exit_code == 2, result.output
     assert "Invalid value" in result.output and args[0] in result.output
+
+
+def test_the_models_per_class_limit_is_the_default_and_0_lifts_it(tmp_path):
+    """Two objects of one class: both kept without a limit, the better one alone by a
+    model that says max_per_class 1, both again with max_per_class 0; the summary line
+    says which limit ran."""
+    spec = make_spec(2, input_size=(64, 64), camera=K)
+    objects = [(0, square_keypoints(4, 16)), (0, square_keypoints(40, 16))]
+    raw = encode_objects(spec, objects)
+    plain = constant_model(tmp_path / "plain.onnx", spec, raw)
+    spec.max_per_class = 1
+    single = constant_model(tmp_path / "single.onnx", spec, raw)
+    image = np.zeros((64, 64, 3), np.uint8)
+    assert len(PoseEstimator(plain)(image)) == 2
+    assert len(PoseEstimator(single)(image)) == 1
+    assert len(PoseEstimator(single, max_per_class=0)(image)) == 2
+    assert len(PoseEstimator(plain, max_per_class=1)(image)) == 1
+    images = tmp_path / "images"
+    images.mkdir()
+    cv2.imwrite(str(images / "a.png"), image)
+    for model, args, says in [
+        (single, [], "1 detection, 0 failed, 0 skipped (conf 0.25, default; at most 1 per "
+         "class, the model's)"),
+        (single, ["--max-per-class", "0"], "2 detections, 0 failed, 0 skipped (conf 0.25, "
+         "default)"),
+        (plain, ["--max-per-class", "1"], "(conf 0.25, default; at most 1 per class)"),
+    ]:  # fmt: skip
+        out = tmp_path / f"out{len(args)}{model.stem}"
+        result = CliRunner().invoke(
+            cli, ["predict", str(model), str(images), "--out", str(out), *args]
+        )
+        assert result.exit_code == 0 and says in result.output, result.output
 
 
 def test_the_models_conf_threshold_is_the_default_and_conf_overrides_it(tmp_path):
