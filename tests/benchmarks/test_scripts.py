@@ -347,3 +347,47 @@ def test_fake_quant_fidelity_compares_the_simulation_with_onnxruntime_int8(tmp_p
         assert r["int8_vs_fp32"] > 0 and r["simulated_vs_fp32"] > 0
         assert r["correlation"] > 0.1  # the simulation errs the way INT8 does
     assert (tmp_path / "fq.md").read_text().count("\n| ") == 3
+
+
+def _eval_report(correct: list[tuple[bool, bool, bool]]) -> dict:
+    """A `bislim6d eval --json` report of one object's instances, each (proj, ADD, 5cm5deg)."""
+    names = ("proj_5px", "add_s_01d", "5cm5deg")
+    rows = [
+        {
+            "scene_id": 2,
+            "im_id": i,
+            "obj_id": 1,
+            "inst": 0,
+            "correct": dict(zip(names, c, strict=True)),
+        }
+        for i, c in enumerate(correct)
+    ]
+    mean = {n: sum(c[j] for c in correct) / len(correct) for j, n in enumerate(names)}
+    return {"mean": mean, "instances": rows}
+
+
+def test_paired_counts_the_instances_one_model_alone_gets_right(tmp_path):
+    """ADD(-S): 5 instances only B, 1 only A, 2 both: one-sided p = P(X >= 5 | 6 flips) =
+    (6 + 1) / 64, two-sided twice that; 2D: no discordant instances, p 1."""
+    a = [(True, False, False)] * 5 + [(True, True, False)] + [(True, True, True)] * 2
+    b = [(True, True, False)] * 5 + [(True, False, False)] + [(True, True, True)] * 2
+    paths = [tmp_path / "a.json", tmp_path / "b.json"]
+    for path, report in zip(paths, (_eval_report(a), _eval_report(b)), strict=True):
+        path.write_text(json.dumps(report))
+    run_script("paired.py", *map(str, paths), "--out", str(tmp_path), "--name", "p")
+    rows = {r["criterion"]: r for r in json.loads((tmp_path / "p.json").read_text())["rows"]}
+    add = rows["add_s_01d"]
+    assert (add["only_a"], add["only_b"]) == (1, 5)
+    assert add["p_b_better"] == pytest.approx(7 / 64) and add["p_two_sided"] == pytest.approx(
+        14 / 64
+    )
+    assert add["b"] - add["a"] == pytest.approx(100 * 4 / 8)
+    assert rows["proj_5px"]["p_two_sided"] == 1.0 and rows["proj_5px"]["only_b"] == 0
+    assert (
+        "| add_s_01d | 37.5 | 87.5 | +50.0 | 1 | 5 | 0.109 | 0.219 |"
+        in (tmp_path / "p.md").read_text()
+    )
+    paths[1].write_text(json.dumps(_eval_report(b[:-1])))
+    command = [sys.executable, str(SCRIPTS / "paired.py"), *map(str, paths), "--out", str(tmp_path)]
+    proc = subprocess.run(command, capture_output=True, text=True)
+    assert proc.returncode != 0 and "different instances" in proc.stderr
