@@ -28,17 +28,21 @@ LMO = SHARED / "data" / "lmo"
 NANO_COMMIT = "3678054"
 
 
-def nano_model(work: Path, int8: bool = False) -> Path:
-    """The formerly shipped nano's fp32 (or INT8) file, written into ``work`` from git."""
-    name = f"bislim6d_lmo_n{'_int8' if int8 else ''}.onnx"
+def git_file(work: Path, commit: str, path: str) -> Path:
+    """The repository's file ``path`` as it was at ``commit``, written into ``work``."""
     blob = subprocess.run(
-        ["git", "-C", str(REPO), "show", f"{NANO_COMMIT}:models/{name}"],
+        ["git", "-C", str(REPO), "show", f"{commit}:{path}"],
         check=True,
         capture_output=True,
     ).stdout
-    path = work / name
-    path.write_bytes(blob)
-    return path
+    written = work / Path(path).name
+    written.write_bytes(blob)
+    return written
+
+
+def nano_model(work: Path, int8: bool = False) -> Path:
+    """The formerly shipped nano's fp32 (or INT8) file, written into ``work`` from git."""
+    return git_file(work, NANO_COMMIT, f"models/bislim6d_lmo_n{'_int8' if int8 else ''}.onnx")
 
 
 def cpu_label() -> str:

@@ -53,6 +53,16 @@ CALIBRATION_METHODS: dict[str, tuple[CalibrationMethod, dict, str]] = {
     "percentile": (CalibrationMethod.Percentile, {"CalibPercentile": 99.999}, "Percentile 99.999"),
 }
 
+#: weight format -> (onnxruntime weight type, 7-bit range, metadata label). s8 is what the
+#: export writes. On x86 CPUs without VNNI, onnxruntime's U8S8 kernels add pairs of
+#: u8 x s8 products in 16 bits, which saturate; 7-bit weights (s8-7bit) or uint8 weights (u8,
+#: other kernels) avoid it. benchmarks/int8_kernels.py scores the three (results there).
+WEIGHT_FORMATS: dict[str, tuple[QuantType, bool, str]] = {
+    "s8": (QuantType.QInt8, False, "U8S8 (uint8 activations, int8 per-channel weights)"),
+    "s8-7bit": (QuantType.QInt8, True, "U8S8 (uint8 activations, 7-bit int8 per-channel weights)"),
+    "u8": (QuantType.QUInt8, False, "U8U8 (uint8 activations, uint8 per-channel weights)"),
+}
+
 
 class _ImageReader(CalibrationDataReader):
     def __init__(self, tensors: Iterator[np.ndarray]) -> None:
@@ -119,19 +129,23 @@ def quantize_int8(
     op_types: list[str] | None = None,
     method: str = "minmax",
     keep_fp32: tuple[str, ...] = (),
+    weights: str = "s8",
 ) -> dict:
     """Write an INT8 QDQ version of a bislim6d fp32 model; returns what was quantized.
 
     ``op_types``: the operator types to quantise (None: every type onnxruntime can; the
     others stay fp32). ``method``: a key of CALIBRATION_METHODS. ``keep_fp32``: node
     name prefixes (e.g. ``/backbone/body/_blocks.0/``) whose nodes stay fp32 as well; a
-    prefix that names no node is a ValueError. A progress bar (on a terminal) counts the
-    calibration images.
+    prefix that names no node is a ValueError. ``weights``: a key of WEIGHT_FORMATS. A
+    progress bar (on a terminal) counts the calibration images.
     """
     if method not in CALIBRATION_METHODS:
         raise ValueError(
             f"unknown calibration method {method!r} ({', '.join(CALIBRATION_METHODS)})"
         )
+    if weights not in WEIGHT_FORMATS:
+        raise ValueError(f"unknown weight format {weights!r} ({', '.join(WEIGHT_FORMATS)})")
+    weight_type, reduce_range, weights_label = WEIGHT_FORMATS[weights]
     calibrator, calibrator_options, method_label = CALIBRATION_METHODS[method]
     paths = calibration_images(calib_folder, limit)
     bar = tqdm(paths, desc="INT8 calibration", unit="img", disable=None, leave=False)
@@ -149,8 +163,9 @@ def quantize_int8(
                 _ImageReader(tensors),
                 quant_format=QuantFormat.QDQ,
                 activation_type=QuantType.QUInt8,
-                weight_type=QuantType.QInt8,
+                weight_type=weight_type,
                 per_channel=True,
+                reduce_range=reduce_range,
                 nodes_to_exclude=excluded,
                 calibrate_method=calibrator,
                 op_types_to_quantize=op_types,
@@ -166,8 +181,7 @@ def quantize_int8(
         proto = onnx.load(str(quantized))
     convs = {n.name for n in model.graph.node if n.op_type == "Conv"}
     record = {
-        "format": "QDQ U8S8 (uint8 activations, int8 per-channel weights), "
-        f"{method_label} calibration",
+        "format": f"QDQ {weights_label}, {method_label} calibration",
         "calibration_images": len(paths),
         "quantized_convs": len(convs) - len(convs.intersection(excluded)),
         "fp32_convs": [name for name in excluded if name in convs],

@@ -391,3 +391,28 @@ def test_paired_counts_the_instances_one_model_alone_gets_right(tmp_path):
     command = [sys.executable, str(SCRIPTS / "paired.py"), *map(str, paths), "--out", str(tmp_path)]
     proc = subprocess.run(command, capture_output=True, text=True)
     assert proc.returncode != 0 and "different instances" in proc.stderr
+
+
+def test_int8_kernels_compares_each_weight_format_fused_and_exact(tmp_path, lmo_dir):
+    import torch
+
+    from bislim6d.export.nn.model import NetworkConfig, PoseNet
+    from bislim6d.export.onnx_export import export_onnx
+    from bislim6d.runtime.contract import ModelSpec
+
+    torch.manual_seed(0)
+    net = PoseNet(NetworkConfig("bislim", "n", 1)).eval()
+    spec = ModelSpec(class_names=["ape"], obj_ids=[1], keypoints_3d=np.zeros((1, 9, 3)),
+                     diameters=np.ones(1), symmetric=[False], input_size=(96, 128),
+                     strides=list(net.strides))  # fmt: skip
+    fp32 = tmp_path / "tiny.onnx"
+    export_onnx(net, spec, fp32)
+    options = ["--weights", "s8", "u8", "--threads", "1", "--calib-count", "2", "--no-score"]
+    run_script(
+        "int8_kernels.py", "--fp32", str(fp32), *options, "--name", "k", "--out", str(tmp_path)
+    )
+    record = json.loads((tmp_path / "k.json").read_text())
+    assert [r["weights"] for r in record["rows"]] == ["s8", "u8"]
+    assert all(0 <= r["max_raw_difference"] < 1e3 for r in record["rows"])
+    assert "fused" not in record["rows"][0]  # --no-score: raw differences only
+    assert (tmp_path / "k.md").read_text().count("\n| ") == 3

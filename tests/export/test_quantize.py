@@ -12,7 +12,7 @@ from onnx import numpy_helper
 from bislim6d.export.cli import export
 from bislim6d.export.nn.model import NetworkConfig, PoseNet
 from bislim6d.export.onnx_export import compare_outputs, export_onnx, run_onnx
-from bislim6d.export.quantize import CALIBRATION_METHODS, quantize_int8
+from bislim6d.export.quantize import CALIBRATION_METHODS, WEIGHT_FORMATS, quantize_int8
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.estimator import PoseEstimator
 
@@ -127,6 +127,42 @@ def test_an_unknown_calibration_method_is_refused_by_name(tmp_path):
     fp32, calib, _ = _tiny_model(tmp_path, images=1)
     with pytest.raises(ValueError, match="unknown calibration method 'histogram'"):
         quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=1, method="histogram")
+
+
+def _conv_weights(path) -> list[np.ndarray]:
+    """The quantized conv weights of a QDQ model (the inputs of weight DequantizeLinears)."""
+    graph = onnx.load(str(path)).graph
+    values = {init.name: numpy_helper.to_array(init) for init in graph.initializer}
+    return [
+        values[node.input[0]]
+        for node in graph.node
+        if node.op_type == "DequantizeLinear" and values.get(node.input[0], np.zeros(0)).ndim == 4
+    ]
+
+
+@pytest.mark.parametrize(
+    ("weights", "dtype", "low", "high", "kernel"),
+    [("s8", np.int8, -127, 127, "U8S8"), ("s8-7bit", np.int8, -64, 64, "U8S8"),
+     ("u8", np.uint8, 0, 255, "U8U8")],
+)  # fmt: skip
+def test_each_weight_format_stores_its_integer_range(tmp_path, weights, dtype, low, high, kernel):
+    fp32, calib, _ = _tiny_model(tmp_path, images=1)
+    int8 = tmp_path / f"{weights}.onnx"
+    record = quantize_int8(fp32, int8, calib, limit=1, weights=weights)
+    tensors = _conv_weights(int8)
+    assert len(tensors) > 50 and all(t.dtype == dtype for t in tensors)
+    assert min(int(t.min()) for t in tensors) >= low and max(int(t.max()) for t in tensors) <= high
+    # per channel: the largest weight of some channel reaches the top of the range
+    assert max(int(np.abs(t.astype(int)).max()) for t in tensors) >= (high if low < 0 else 200)
+    assert record["format"].startswith(f"QDQ {kernel} ")
+    PoseEstimator(int8, camera=np.diag([100.0, 100.0, 1.0]))(np.zeros((48, 64, 3), np.uint8))
+
+
+def test_an_unknown_weight_format_is_refused_by_name(tmp_path):
+    fp32, calib, _ = _tiny_model(tmp_path, images=1)
+    with pytest.raises(ValueError, match="unknown weight format 's4'"):
+        quantize_int8(fp32, tmp_path / "x.onnx", calib, limit=1, weights="s4")
+    assert "s8" in WEIGHT_FORMATS
 
 
 def test_the_export_command_offers_every_calibration_method():
