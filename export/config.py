@@ -72,6 +72,11 @@ class ScheduleConfig:
     quantization_aware: bool = False
     #: under torchrun on GPUs: BatchNorm statistics over all processes' batches
     sync_bn: bool = False
+    #: every BatchNorm normalises with its running statistics, which stay as loaded (its
+    #: scale and shift still train): training computes what inference computes. For
+    #: fine-tunes of an exported model (init: FILE.onnx), whose folded BatchNorms drift
+    #: from the loaded model as batch statistics move them (benchmarks/results/fixed_batchnorm.md)
+    fixed_batchnorm: bool = False
 
 
 @dataclass

@@ -371,11 +371,18 @@ class Trainer:
         return body.frozen_modules(s.freeze_blocks)
 
     def _hold_frozen(self) -> None:
-        """No gradients for the frozen modules, and their BatchNorms keep their statistics."""
+        """No gradients for the frozen modules, and their BatchNorms keep their statistics
+        (every BatchNorm does with ``schedule.fixed_batchnorm``)."""
         modules = self.frozen_modules()
         frozen = {id(p) for m in modules for p in m.parameters()}
         for p in self.model.parameters():
             p.requires_grad_(id(p) not in frozen)
+        if self.config.schedule.fixed_batchnorm:
+            modules += [
+                m
+                for m in self.model.modules()
+                if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)
+            ]
         for module in modules:
             module.eval()
 

@@ -110,6 +110,21 @@ def test_training_with_init_starts_from_the_onnx_model(exported, tmp_path) -> No
     assert np.isfinite(history[0]["loss"])
 
 
+def test_fixed_batchnorms_keep_computing_the_onnx_model_while_training(exported, tmp_path):
+    config_path, onnx_path = exported
+    overrides = (*OVERRIDES, f"init={onnx_path}", "schedule.lr=1e-12", "schedule.epoch_size=8")
+    fixed = Trainer(load_config(config_path, (*overrides, "schedule.fixed_batchnorm=true")),
+                    tmp_path / "fixed")  # fmt: skip
+    batchnorms = [m for m in fixed.model.modules() if isinstance(m, torch.nn.BatchNorm2d)]
+    loaded = [bn.running_var.clone() for bn in batchnorms]
+    fixed.run()  # 4 steps whose weight updates vanish: only BatchNorm statistics could move
+    assert all(torch.equal(bn.running_var, v) for bn, v in zip(batchnorms, loaded, strict=True))
+    assert all(bn.weight.requires_grad for bn in batchnorms)  # scale and shift still train
+    images = _images(4)
+    reference = _onnx_raw(onnx_path, images)
+    np.testing.assert_allclose(_raw(fixed.ema.model, images), reference, atol=1e-4)
+
+
 def test_a_model_of_another_network_is_refused_naming_the_file(exported, tmp_path) -> None:
     config_path, onnx_path = exported
     other = PoseNet(load_config(config_path, ("size=s",)).network_config())
