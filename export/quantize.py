@@ -56,7 +56,8 @@ CALIBRATION_METHODS: dict[str, tuple[CalibrationMethod, dict, str]] = {
 #: weight format -> (onnxruntime weight type, 7-bit range, metadata label). s8 is what the
 #: export writes. On x86 CPUs without VNNI, onnxruntime's U8S8 kernels add pairs of
 #: u8 x s8 products in 16 bits, which saturate; 7-bit weights (s8-7bit) or uint8 weights (u8,
-#: other kernels) avoid it. benchmarks/int8_kernels.py scores the three (results there).
+#: other kernels) avoid it, but scored lower on the LM-O recipe even on such a CPU
+#: (benchmarks/int8_kernels.py, benchmarks/results/int8_kernels.md).
 WEIGHT_FORMATS: dict[str, tuple[QuantType, bool, str]] = {
     "s8": (QuantType.QInt8, False, "U8S8 (uint8 activations, int8 per-channel weights)"),
     "s8-7bit": (QuantType.QInt8, True, "U8S8 (uint8 activations, 7-bit int8 per-channel weights)"),
