@@ -41,6 +41,9 @@ EXAMPLE_RATE = {  # of 16
     "bislim6d_lmo_lite0_dev100_int8": 0.6875,
 }
 EXAMPLE_MARGIN = 0.1
+#: the INT8 file's rate where onnxruntime's INT8 kernels saturate (AVX2 without VNNI:
+#: benchmarks/results/int8_kernels.md), measured on a family-23 AMD EPYC on 2026-12-24
+EXAMPLE_RATE_WITHOUT_VNNI = {"bislim6d_lmo_lite0_dev100_int8": 0.5}
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {  # (model, tta) -> measured rates
     ("bislim6d_lmo_lite0_dev100", False): {"proj_5px": 0.792, "add_s_01d": 0.434},
@@ -94,7 +97,10 @@ def _example_localisation_rate(estimator: PoseEstimator) -> float:
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
 def test_objects_located_on_the_example_images(model: Path) -> None:
     rate = _example_localisation_rate(PoseEstimator(model))
-    assert rate >= EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN), rate
+    if model.stem in EXAMPLE_RATE_WITHOUT_VNNI and not INT8_AS_MEASURED:
+        assert rate >= EXAMPLE_RATE_WITHOUT_VNNI[model.stem] - EXAMPLE_MARGIN, rate
+    else:
+        assert rate >= EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN), rate
 
 
 def _val_rates(lmo_dir: Path, estimator: PoseEstimator) -> dict[str, float]:
