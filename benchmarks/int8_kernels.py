@@ -62,11 +62,10 @@ def unfused_session(path: Path, threads: int) -> ort.InferenceSession:
 
 def estimators(path: Path, args: argparse.Namespace) -> dict[str, PoseEstimator]:
     """The fused and the exact estimator of an INT8 file (at most 1 detection per class)."""
-    made = {}
-    for way in ("fused", "exact"):
-        made[way] = PoseEstimator(path, threads=args.threads, conf=args.conf, max_per_class=1)
-    made["exact"].session = unfused_session(path, args.threads)
-    return made
+    options = {"threads": args.threads, "conf": args.conf, "max_per_class": 1}
+    fused, exact = PoseEstimator(path, **options), PoseEstimator(path, **options)
+    exact.session = unfused_session(path, args.threads)
+    return {"fused": fused, "exact": exact}
 
 
 def largest_raw_difference(made: dict[str, PoseEstimator], frames: list[Path]) -> float:

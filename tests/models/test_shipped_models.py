@@ -64,6 +64,14 @@ INT8_AS_MEASURED = any(isa in machine_info()["isa"] for isa in ("avx512_vnni", "
 INT8_OTHER_CPU_MARGIN = 0.15
 
 
+def _example_floor(model: Path) -> float:
+    """The lowest example rate ``model`` may reach here: the figure measured on a CPU like
+    this one less EXAMPLE_MARGIN, else the VNNI figure less the widened margin."""
+    if not INT8_AS_MEASURED and model.stem in EXAMPLE_RATE_WITHOUT_VNNI:
+        return EXAMPLE_RATE_WITHOUT_VNNI[model.stem] - EXAMPLE_MARGIN
+    return EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN)
+
+
 def _margin(model: Path, margin: float) -> float:
     """``margin`` below a measured figure of ``model``, widened for INT8 on CPUs unlike the
     one that measured it."""
@@ -97,10 +105,7 @@ def _example_localisation_rate(estimator: PoseEstimator) -> float:
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
 def test_objects_located_on_the_example_images(model: Path) -> None:
     rate = _example_localisation_rate(PoseEstimator(model))
-    if model.stem in EXAMPLE_RATE_WITHOUT_VNNI and not INT8_AS_MEASURED:
-        assert rate >= EXAMPLE_RATE_WITHOUT_VNNI[model.stem] - EXAMPLE_MARGIN, rate
-    else:
-        assert rate >= EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN), rate
+    assert rate >= _example_floor(model), rate
 
 
 def _val_rates(lmo_dir: Path, estimator: PoseEstimator) -> dict[str, float]:
