@@ -76,14 +76,21 @@ def test_speed_counts_the_shipped_model_with_its_own_backbone_and_heads(tmp_path
 
 def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
     model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100.onnx"
-    args = ["--lmo", str(lmo_dir), "--frames", "3", "--out", str(tmp_path)]
+    args = ["--lmo", str(lmo_dir), "--frames", "1", "--threads", "1", "--out", str(tmp_path)]
     run_script("error_breakdown.py", str(model), *args)
     record = json.loads((tmp_path / "error_breakdown.json").read_text())
     per_object, overall = record["per_object"], record["all"]
     assert overall["n"] == sum(s["n"] for s in per_object.values()) > 0
+    rates = ("add", "add_true_depth", "add_true_rotation", "add_object_depth_scale")
     for summary in [overall, *per_object.values()]:
+        assert (
+            summary["depth_ratio_q1"] <= summary["depth_ratio_median"] <= summary["depth_ratio_q3"]
+        )
         assert 0.5 < summary["depth_ratio_median"] < 2
-        assert all(0 <= summary[k] <= 100 for k in ("add", "add_true_depth", "add_true_rotation"))
+        assert all(0 <= summary[k] <= 100 for k in rates)
+    for summary in per_object.values():  # one instance each: its scale is its own depth ratio
+        assert summary["n"] == 1 and summary["add_object_depth_scale"] == summary["add_true_depth"]
+    assert record["split_file"] == "val_blocks.txt"
     assert (tmp_path / "error_breakdown.md").read_text().count("\n| ") == len(per_object) + 2
 
 
