@@ -94,6 +94,27 @@ def test_error_breakdown_on_real_val_frames(tmp_path, lmo_dir):
     assert (tmp_path / "error_breakdown.md").read_text().count("\n| ") == len(per_object) + 2
 
 
+def test_error_breakdown_rescores_at_the_true_depth_and_at_one_scale_per_object():
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from error_breakdown import Posed, rows_of
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    cube = np.array([[x, y, z] for x in (-50, 50) for y in (-50, 50) for z in (-50, 50)], float)
+    eye, t_gt = np.eye(3), np.array([0.0, 0.0, 1000.0])
+
+    def posed(obj_id: int, z_est: float) -> Posed:  # 10 mm limit; depth off by z_est - 1000
+        return Posed(obj_id, eye, np.array([0, 0, z_est]), eye, t_gt, cube, False, 10.0)
+
+    # object 1 at depth ratios 1.05, 1.05, 1.0: its median scale 1.05 rights the first two
+    # (50 mm off -> 0) and wrongs the third (1000 / 1.05: 47.6 mm off); object 2 at 1.005
+    rows = rows_of([posed(1, 1050.0), posed(1, 1050.0), posed(1, 1000.0), posed(2, 1005.0)])
+    assert [r["add"] for r in rows] == [False, False, True, True]
+    assert [r["add_true_depth"] for r in rows] == [True] * 4
+    assert [r["add_object_depth_scale"] for r in rows] == [True, True, False, True]
+    assert [round(r["depth_ratio"], 3) for r in rows] == [1.05, 1.05, 1.0, 1.005]
+
+
 def test_int8_activations_times_each_activation_with_the_shipped_heads(tmp_path, lmo_dir):
     from bislim6d.export.nn.blocks import ACTIVATIONS
 
