@@ -117,7 +117,7 @@ def main() -> None:
         f"{args.rounds} --preset {args.preset} --name {args.name}` (NNCF, heads in fp32, "
         "calibrated on the 50 train_blocks frames). Accuracy on LM-O val_blocks (means over "
         "the 8 objects, %; the shipped file's val_blocks figures are inflated, see "
-        "models/README.md, so read the differences); network ms on one real 640x480 frame.",
+        "models/history.md, so read the differences); network ms on one real 640x480 frame.",
         "",
         f"CPU: {machine['cpu']}, {machine['cores']} cores, instruction sets "
         f"{', '.join(machine['isa']) or 'none of note'}; onnxruntime {machine['onnxruntime']}, "

@@ -35,7 +35,7 @@ MIN_VISIB = 0.5
 
 CENTROID_PX = 10.0
 
-# Measured figures (models/README.md) and the regression margins below them.
+# Measured figures (models/README.md, models/history.md) and the regression margins below them.
 EXAMPLE_RATE = {  # of 16
     "bislim6d_lmo_lite0_dev100": 0.6875,
     "bislim6d_lmo_lite0_dev100_int8": 0.6875,
@@ -58,7 +58,8 @@ REFINED_RATES = {  # measured with refine="region" on the same frames
 MARGIN = 0.05
 #: INT8 arithmetic depends on the CPU: without VNNI (AVX2 alone) onnxruntime's u8s8 dot
 #: products saturate. The Lite0 chain's INT8 file lost 4.2 points of val_blocks ADD(-S)
-#: against fp32 on an AMD EPYC; its retrain lost none on a VNNI Xeon (models/README.md).
+#: against fp32 on an AMD EPYC; its retrain lost none on a VNNI Xeon
+#: (benchmarks/results/accuracy_levers.md).
 #: The INT8 figures above were measured on a VNNI Xeon; on other CPUs their margin is wider.
 INT8_AS_MEASURED = any(isa in machine_info()["isa"] for isa in ("avx512_vnni", "avx_vnni"))
 INT8_OTHER_CPU_MARGIN = 0.15
