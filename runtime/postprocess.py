@@ -99,7 +99,7 @@ class PostProcessor:
     ) -> tuple[list[Detection], Timings]:
         """``fuse``'s detections and their timings (ms): ``postprocess``, ``pnp``."""
         start = time.perf_counter()
-        candidates = Candidates.concatenate([self._candidates(*p) for p in passes])
+        candidates = Candidates.concatenate([self.candidates(*p) for p in passes])
         fused = weighted_nms(candidates, self.iou, self.max_detections, self.max_per_class)
         middle = time.perf_counter()
         detections = self._posed(fused, K)
@@ -148,13 +148,17 @@ class PostProcessor:
     def _pnp(self, keypoints: np.ndarray, class_id: int, K: np.ndarray) -> Pose:
         return self.pnp(self.spec.keypoints_3d[class_id], keypoints, K)
 
-    def _candidates(self, raw: np.ndarray, letterbox: Letterbox) -> Candidates:
-        """One pass's candidates with keypoints in original image pixels.
+    def candidates(
+        self, raw: np.ndarray, letterbox: Letterbox, conf: float | None = None
+    ) -> Candidates:
+        """One pass's candidates (before NMS) with keypoints in original image pixels,
+        those scoring at least ``conf`` (None: the post-processor's threshold).
 
         The depth channel is made relative to the original image's focal length:
         log(z / f_input) + log(scale) = log(z / f_image).
         """
-        found = decode(raw, self.tables, self.conf, num_direct=self.spec.num_direct_channels)
+        conf = self.conf if conf is None else conf
+        found = decode(raw, self.tables, conf, num_direct=self.spec.num_direct_channels)
         if found.direct.shape[1]:
             found.direct[:, DEPTH_CHANNEL] += np.log(float(np.mean(letterbox.scale_xy)))
         keypoints = letterbox.to_original(found.keypoints)

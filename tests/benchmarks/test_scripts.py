@@ -13,7 +13,10 @@ import numpy as np
 import pytest
 
 from bislim6d.export.nn.model import NETWORKS
+from bislim6d.runtime.bop import BopDataset
 from bislim6d.runtime.estimator import PoseEstimator
+from bislim6d.runtime.evaluation import counted_instances, read_targets
+from bislim6d.runtime.image import read_image
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
 #: The bislim6d command of this interpreter (the CI's venv puts none on PATH).
@@ -113,6 +116,36 @@ def test_error_breakdown_rescores_at_the_true_depth_and_at_one_scale_per_object(
     assert [r["add_true_depth"] for r in rows] == [True] * 4
     assert [r["add_object_depth_scale"] for r in rows] == [True, True, False, True]
     assert [round(r["depth_ratio"], 3) for r in rows] == [1.05, 1.05, 1.0, 1.005]
+
+
+def test_depth_fusion_reproduces_the_runtime_depth_and_scores_the_variants(tmp_path, lmo_dir):
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from depth_fusion import VARIANTS, frame_ratios
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100.onnx"
+    estimator = PoseEstimator(model, threads=1, max_per_class=1, pose="fused")
+    frame = BopDataset(lmo_dir, "test", lmo_dir / "splits" / "train_blocks.txt").frames[0]
+    targets = read_targets(lmo_dir / "test_targets_bop19.json")
+    ratios = frame_ratios(frame, estimator, targets, low_conf=0.1)
+    detections = {d.obj_id: d for d in estimator(read_image(frame.rgb_path), camera=frame.K)}
+    centres = np.asarray(estimator.spec.keypoints_3d)[:, 0]
+    checked = 0
+    for gt in counted_instances(frame, targets):
+        if gt.obj_id not in detections:
+            continue
+        d = detections[gt.obj_id]
+        centre = centres[list(estimator.spec.obj_ids).index(gt.obj_id)]
+        runtime_ratio = (d.R @ centre + d.t)[2] / (gt.R @ centre + gt.t)[2]
+        assert ratios[checked][0] == pytest.approx(runtime_ratio, rel=1e-9)
+        assert len(ratios[checked]) == len(VARIANTS) and all(0.5 < r < 2 for r in ratios[checked])
+        checked += 1
+    assert checked == len(ratios) > 0
+    run_script("depth_fusion.py", str(model), "--lmo", str(lmo_dir), "--frames", "1",
+               "--out", str(tmp_path))  # fmt: skip
+    record = json.loads((tmp_path / "depth_fusion.json").read_text())
+    assert record["instances"] == checked and list(record["variants"]) == list(VARIANTS)
 
 
 def test_int8_activations_times_each_activation_with_the_shipped_heads(tmp_path, lmo_dir):
