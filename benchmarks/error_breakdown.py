@@ -86,7 +86,7 @@ def frame_instances(
                         points(obj_id),
                         model.symmetric,
                         THRESHOLD * model.diameter,
-                    )  # fmt: skip
+                    )
                 )
     return posed
 
