@@ -29,7 +29,7 @@ from bislim6d.runtime.direct import DEPTH_CHANNEL, focal_length
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.evaluation import counted_instances, read_targets
 from bislim6d.runtime.image import read_image
-from bislim6d.runtime.nms import box_iou, keypoint_boxes, weighted_nms
+from bislim6d.runtime.nms import box_iou, keypoint_boxes
 
 #: How each variant makes a log depth from the cluster's (log depths, scores) above each
 #: threshold: ``high`` the cells scoring at least the model's threshold, ``low`` those
@@ -59,18 +59,19 @@ def frame_ratios(
     tensor, letterbox = estimator.preprocess(read_image(frame.rgb_path))
     raw = estimator.infer(tensor)
     high, low = post.candidates(raw, letterbox), post.candidates(raw, letterbox, low_conf)
-    fused = weighted_nms(high, post.iou, post.max_detections, 1)
+    boxes = keypoint_boxes(high.keypoints)
     centres_mm = np.asarray(spec.keypoints_3d, np.float64)[:, 0]
+    f = focal_length(frame.K)
     rows = []
     for gt in counted_instances(frame, targets):
         class_id = list(spec.obj_ids).index(gt.obj_id)
-        found = np.flatnonzero(fused.class_ids == class_id)
-        if not len(found):
+        mine = np.flatnonzero(high.class_ids == class_id)
+        if not len(mine):
             continue
-        leader_box = keypoint_boxes(fused.keypoints[found[:1]])[0]
+        # one detection per class: its NMS cluster leads with the class's best candidate
+        leader_box = boxes[mine[np.argmax(high.scores[mine])]]
         members = [cluster(c, class_id, leader_box, post.iou) for c in (high, low)]
         z_gt = (gt.R @ centres_mm[class_id] + gt.t)[2]
-        f = focal_length(frame.K)
         rows.append([float(np.exp(v(*members)) * f / z_gt) for v in VARIANTS.values()])
     return rows
 
