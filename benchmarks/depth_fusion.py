@@ -27,7 +27,7 @@ from bislim6d.runtime.bop import BopDataset, Frame
 from bislim6d.runtime.decode import Candidates
 from bislim6d.runtime.direct import DEPTH_CHANNEL, focal_length
 from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.evaluation import counted_instances, read_targets
+from bislim6d.runtime.evaluation import counted_instances, frames_to_evaluate, read_targets
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.nms import box_iou, keypoint_boxes
 
@@ -103,7 +103,7 @@ def main() -> None:
     dataset = BopDataset(args.lmo, "test", split_file)
     targets = read_targets(args.lmo / "test_targets_bop19.json")
     estimator = PoseEstimator(args.model, conf=args.conf, threads=args.threads)
-    frames = [f for f in dataset.frames if (f.scene_id, f.im_id) in targets][: args.frames]
+    frames = frames_to_evaluate(dataset, targets)[: args.frames]
     rows = [
         row
         for frame in tqdm(frames, desc="depth fusion", unit="img")

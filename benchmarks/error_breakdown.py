@@ -27,7 +27,13 @@ from tqdm import tqdm
 
 from bislim6d.runtime.bop import BopDataset, Frame
 from bislim6d.runtime.estimator import PoseEstimator
-from bislim6d.runtime.evaluation import MetricPoints, counted_instances, match, read_targets
+from bislim6d.runtime.evaluation import (
+    MetricPoints,
+    counted_instances,
+    frames_to_evaluate,
+    match,
+    read_targets,
+)
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.metrics import add_s_error, rotation_error_deg
 from bislim6d.runtime.postprocess import POSE_MODES
@@ -156,7 +162,7 @@ def main() -> None:
         threads=args.threads,
     )
     points = MetricPoints(dataset.root, dataset.objects)
-    frames = [f for f in dataset.frames if (f.scene_id, f.im_id) in targets][: args.frames]
+    frames = frames_to_evaluate(dataset, targets)[: args.frames]
     posed = [
         instance
         for frame in tqdm(frames, desc="breakdown", unit="img")
