@@ -68,15 +68,8 @@ def export_variant(
     return fp32, int8
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--backbone", choices=BACKBONES, default="cspdarknet")
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--rounds", type=int, default=6)
-    add_results_option(parser)
-    parser.add_argument("--name", help="results file name [int8_activations(_BACKBONE)]")
-    args = parser.parse_args()
-    work = Path(tempfile.mkdtemp(prefix="bislim6d_int8_act_"))
+def timed_activations(args: argparse.Namespace, work: Path) -> list[dict]:
+    """One row per activation: median fp32 and INT8 network ms on one real frame."""
     calibration = calibration_folder(work, "train_blocks.txt")
     shipped = PoseEstimator(SHIPPED, camera=np.eye(3))
     options = session_options(args.threads)
@@ -90,7 +83,7 @@ def main() -> None:
     first = sorted(calibration.iterdir())[0]
     frame = {"images": shipped.preprocess(read_image(first))[0]}
     medians = alternating_medians(sessions, frame, args.rounds)
-    rows = [
+    return [
         {
             "activation": activation,
             "fp32_ms": medians[activation, "fp32"],
@@ -99,6 +92,18 @@ def main() -> None:
         }
         for activation in ACTIVATIONS
     ]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--backbone", choices=BACKBONES, default="cspdarknet")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=6)
+    add_results_option(parser)
+    parser.add_argument("--name", help="results file name [int8_activations(_BACKBONE)]")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="bislim6d_int8_act_") as tmp:
+        rows = timed_activations(args, Path(tmp))
     default_backbone = args.backbone == "cspdarknet"
     option = "" if default_backbone else f" --backbone {args.backbone}"
     option += f" --name {args.name}" if args.name else ""

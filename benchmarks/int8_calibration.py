@@ -9,7 +9,7 @@ mode unless ``--pose``. Writes ``benchmarks/results/NAME.{md,json}`` (default in
 
 Usage: python benchmarks/int8_calibration.py MODEL.onnx --sequence DIR [--sequence DIR]
        [--methods minmax percentile] [--keep-fp32 PREFIX ...] [--threads 2] [--pose fused]
-       [--name NAME]
+       [--calib-count 50] [--name NAME] [--out DIR]
 
 With ``--keep-fp32``, one more INT8 file: MinMax with the nodes of those name prefixes
 left in fp32 (``export --int8-keep-fp32``).
@@ -24,6 +24,7 @@ from pathlib import Path
 
 from _common import (
     REPO,
+    add_results_option,
     calibration_folder,
     cpu_label,
     evaluated,
@@ -56,15 +57,16 @@ def markdown(rows: list[dict], args: argparse.Namespace, set_names: list[str]) -
     sequences = "".join(f" --sequence {s}" for s in args.sequence)
     pose = f" --pose {args.pose}" if args.pose else ""
     name = f" --name {args.name}" if args.name != "int8_calibration" else ""
+    count = f" --calib-count {args.calib_count}" if args.calib_count != 50 else ""
     kept = "".join(f" --keep-fp32 {p}" for p in args.keep_fp32)
     lines = [
         f"# INT8 calibration methods ({cpu_label()})",
         "",
         f"`python benchmarks/int8_calibration.py {model}{sequences} --methods "
-        f"{' '.join(args.methods)}{kept} --threads {args.threads}{pose}{name}`: calibrated on "
-        "the 50 real train_blocks frames; 2D projection 5 px / ADD(-S) 0.1 d in percent, means "
-        "over the objects, at most 1 detection per class. Selection sets only: "
-        "val_blocks is not scored here.",
+        f"{' '.join(args.methods)}{kept} --threads {args.threads}{pose}{count}{name}`: "
+        f"calibrated on {args.calib_count} of the real train_blocks frames; 2D projection "
+        "5 px / ADD(-S) 0.1 d in percent, means over the objects, at most 1 detection per "
+        "class. Selection sets only: val_blocks is not scored here.",
         "",
         "| model | " + " | ".join(set_names) + " |",
         "|---|" + "---:|" * len(set_names),
@@ -83,7 +85,9 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--pose", choices=["pnp", "direct", "fused"])
     parser.add_argument("--keep-fp32", action="append", default=[], metavar="PREFIX")
+    parser.add_argument("--calib-count", type=int, default=50, help="calibration frames")
     parser.add_argument("--name", default="int8_calibration", help="results file name")
+    add_results_option(parser)
     args = parser.parse_args()
     args.methods = args.methods or list(CALIBRATION_METHODS)
     sets = selection_sources(args.sequence)
@@ -92,17 +96,24 @@ def main() -> None:
         calib = calibration_folder(Path(tmp), "train_blocks.txt")
         for method in args.methods:
             int8 = Path(tmp) / f"int8_{method}.onnx"
-            quantize_int8(args.model, int8, calib, limit=64, method=method)
+            quantize_int8(args.model, int8, calib, limit=args.calib_count, method=method)
             rows.append({"model": f"INT8, {method}", **scores(int8, sets, args)})
             print(rows[-1], flush=True)
         if args.keep_fp32:
             int8 = Path(tmp) / "int8_kept.onnx"
-            quantize_int8(args.model, int8, calib, limit=64, keep_fp32=tuple(args.keep_fp32))
+            quantize_int8(
+                args.model, int8, calib, limit=args.calib_count, keep_fp32=tuple(args.keep_fp32)
+            )
             label = "INT8, minmax, fp32: " + ", ".join(f"`{p}`" for p in args.keep_fp32)
             rows.append({"model": label, **scores(int8, sets, args)})
-    settings = {**vars(args), "model": str(args.model), "sequence": [str(s) for s in args.sequence]}
+    settings = {
+        **vars(args),
+        "model": str(args.model),
+        "sequence": [str(s) for s in args.sequence],
+        "out": str(args.out),
+    }
     data = {"settings": settings, "machine": machine_info(), "rows": rows}
-    write_results(args.name, data, markdown(rows, args, [s[0] for s in sets]))
+    write_results(args.name, data, markdown(rows, args, [s[0] for s in sets]), args.out)
 
 
 if __name__ == "__main__":

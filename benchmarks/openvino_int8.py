@@ -33,6 +33,7 @@ import onnx
 import onnxruntime as ort
 from _common import (
     LMO,
+    add_results_option,
     alternating_medians,
     calibration_folder,
     nano_model,
@@ -74,15 +75,8 @@ def nncf_quantize(fp32: Path, out: Path, calibration: Path, preset: str) -> Path
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--threads", type=int, default=2)
-    parser.add_argument("--rounds", type=int, default=6)
-    parser.add_argument("--preset", choices=("mixed", "performance"), default="mixed")
-    parser.add_argument("--name", default="openvino_int8", help="results file name")
-    args = parser.parse_args()
-    machine = machine_info()
-    work = Path(tempfile.mkdtemp(prefix="bislim6d_nncf_"))
+def measured_cases(args: argparse.Namespace, work: Path) -> list[dict]:
+    """One row per case: median network ms on one real frame and the val_blocks rates."""
     calibration = calibration_folder(work, "train_blocks.txt")
     fp32, ort_int8 = nano_model(work), nano_model(work, int8=True)
     nncf_file = nncf_quantize(fp32, work / "bislim6d_lmo_n_nncf.xml", calibration, args.preset)
@@ -110,6 +104,20 @@ def main() -> None:
         row |= score_val_blocks(path, args.threads, backend=backend, precision=precision)
         rows.append(row)
         print(row, flush=True)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--rounds", type=int, default=6)
+    parser.add_argument("--preset", choices=("mixed", "performance"), default="mixed")
+    parser.add_argument("--name", default="openvino_int8", help="results file name")
+    add_results_option(parser)
+    args = parser.parse_args()
+    machine = machine_info()
+    with tempfile.TemporaryDirectory(prefix="bislim6d_nncf_") as tmp:
+        rows = measured_cases(args, Path(tmp))
     lines = [
         "# OpenVINO's INT8 (NNCF) on the shipped nano",
         "",
@@ -133,7 +141,7 @@ def main() -> None:
     ]
     record = {"threads": args.threads, "rounds": args.rounds, "preset": args.preset,
               "machine": machine, "rows": rows}  # fmt: skip
-    write_results(args.name, record, lines)
+    write_results(args.name, record, lines, args.out)
 
 
 if __name__ == "__main__":

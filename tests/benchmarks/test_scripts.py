@@ -454,7 +454,8 @@ def test_paired_counts_the_instances_one_model_alone_gets_right(tmp_path):
     assert proc.returncode != 0 and "different instances" in proc.stderr
 
 
-def test_int8_kernels_compares_each_weight_format_fused_and_exact(tmp_path, lmo_dir):
+def tiny_bislim_onnx(folder: Path) -> Path:
+    """An untrained one-class bislim n exported at a 96x128 input into ``folder``."""
     import torch
 
     from bislim6d.export.nn.model import NetworkConfig, PoseNet
@@ -466,8 +467,13 @@ def test_int8_kernels_compares_each_weight_format_fused_and_exact(tmp_path, lmo_
     spec = ModelSpec(class_names=["ape"], obj_ids=[1], keypoints_3d=np.zeros((1, 9, 3)),
                      diameters=np.ones(1), symmetric=[False], input_size=(96, 128),
                      strides=list(net.strides))  # fmt: skip
-    fp32 = tmp_path / "tiny.onnx"
-    export_onnx(net, spec, fp32)
+    path = folder / "tiny.onnx"
+    export_onnx(net, spec, path)
+    return path
+
+
+def test_int8_kernels_compares_each_weight_format_fused_and_exact(tmp_path, lmo_dir):
+    fp32 = tiny_bislim_onnx(tmp_path)
     options = ["--weights", "s8", "u8", "--threads", "1", "--calib-count", "2", "--no-score"]
     run_script(
         "int8_kernels.py", "--fp32", str(fp32), *options, "--name", "k", "--out", str(tmp_path)
@@ -477,3 +483,32 @@ def test_int8_kernels_compares_each_weight_format_fused_and_exact(tmp_path, lmo_
     assert all(0 <= r["max_raw_difference"] < 1e3 for r in record["rows"])
     assert "fused" not in record["rows"][0]  # --no-score: raw differences only
     assert (tmp_path / "k.md").read_text().count("\n| ") == 3
+
+
+def test_int8_calibration_scores_fp32_and_each_method_on_the_selection_sets(tmp_path, lmo_dir):
+    fp32 = tiny_bislim_onnx(tmp_path)
+    options = ["--methods", "minmax", "--threads", "1", "--calib-count", "2"]
+    run_script("int8_calibration.py", str(fp32), *options, "--name", "c", "--out", str(tmp_path))
+    record = json.loads((tmp_path / "c.json").read_text())
+    assert [r["model"] for r in record["rows"]] == ["fp32", "INT8, minmax"]
+    rates = [r["train_blocks"]["add_s_01d"] for r in record["rows"]]
+    assert all(0 <= rate <= 100 for rate in rates)
+    report = (tmp_path / "c.md").read_text()
+    assert "--calib-count 2 --name c`: calibrated on 2 of the real train_blocks frames" in report
+
+
+def test_int8_variants_times_each_variant_against_the_nano_fp32(tmp_path, lmo_dir):
+    options = ["--threads", "1", "--rounds", "1", "--calib-count", "2", "--out", str(tmp_path)]
+    run_script("int8_variants.py", *options)
+    rows = json.loads((tmp_path / "int8_variants.json").read_text())["rows"]
+    assert [r["variant"] for r in rows][0] == "fp32" and len(rows) == 4
+    assert rows[0]["speedup"] == 1.0 and rows[0]["max_keypoint_logit_diff"] == 0.0
+    assert all(r["network_ms"] > 0 and r["max_keypoint_logit_diff"] < 1e3 for r in rows)
+
+
+def test_openvino_gather_compares_openvino_with_torch_on_small_graphs():
+    pytest.importorskip("openvino")
+    report = run_script("openvino_gather.py").stdout
+    rows = [line for line in report.splitlines() if line.startswith("| ") and "---" not in line]
+    differences = [float(line.split("|")[2]) for line in rows[1:]]
+    assert len(differences) >= 2 and all(np.isfinite(differences))
