@@ -18,6 +18,15 @@
 # file makes at most 0.90 false detections per frame on ../data_synth/cat_only_s100 at
 # 0.45 (benchmarks/false_detections.py); otherwise nothing ships and l_depth stays 2.
 # Both draws at or above 22.0 is what the rule asks of the lever as a whole.
+# A third file, fixed in the same way before any of them is scored (2026-12-24 08:40 UTC):
+# the element-wise mean of the two draws' last QAT EMA weights (`bislim6d average
+# runs/train/lmo_lite0_n_direct_fbn_depth_qat/last.pt
+# runs/train/lmo_lite0_n_direct_fbn_depth_qat_seed1/last.pt --out SOUP.pt`; both start from
+# one file with their BatchNorms fixed, so their statistics are equal), exported and scored
+# as above, once. Rule: if its ADD(-S) is at least 22.0, at least each draw's, and favours
+# it over the recipe at p <= 0.10, the shipped candidate is instead the mean of two dev100
+# draws (the twin below and the same twin with schedule.seed 1), if its INT8 file passes the
+# same false-detection bound.
 # Run: bislim6d train configs/lmo_lite0_n_direct_fbn_depth_seed1.yaml --no-val --out runs/train/lmo_lite0_n_direct_fbn_depth_seed1
 name: lmo_lite0_n_direct_fbn_depth_seed1
 network: bislim
