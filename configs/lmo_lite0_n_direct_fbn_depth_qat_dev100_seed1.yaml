@@ -1,0 +1,47 @@
+# The second dev100 draw: the QAT stage after configs/lmo_lite0_n_direct_fbn_depth_dev100_seed1.yaml
+# with training seed 1, 2 threads. It runs only if the weight-average rule in
+# configs/lmo_lite0_n_direct_fbn_depth_seed1.yaml passes; its last QAT EMA weights are then
+# averaged with those of configs/lmo_lite0_n_direct_fbn_depth_qat_dev100.yaml.
+# Run: bislim6d train configs/lmo_lite0_n_direct_fbn_depth_qat_dev100_seed1.yaml --no-val --out runs/train/lmo_lite0_n_direct_fbn_depth_qat_dev100_seed1
+name: lmo_lite0_n_direct_fbn_depth_qat_dev100_seed1
+network: bislim
+size: n
+backbone: efficientnet-lite0
+input_size: [480, 640]      # (H, W): 640x480 images at scale 1
+crop_size: [320, 320]       # training windows at that scale, around a random object
+class_names: [ape, can, cat, driller, duck, eggbox, glue, holepuncher]
+obj_ids: [1, 5, 6, 8, 9, 10, 11, 12]
+data:
+  train:
+    - {root: ../../data_synth/lmo_table, weight: 0.5}
+    - {root: ../../shared/data/lmo, split: test, split_file: ../../shared/data/lmo/splits/train_blocks.txt, weight: 0.25}
+    - {root: ../../shared/data/lmo, split: test, split_file: ../../shared/data/lmo/splits/val_blocks.txt, weight: 0.25}
+  val: {root: ../../shared/data/lmo, split: test, split_file: ../../shared/data/lmo/splits/val_blocks.txt}
+  occluders: ../../shared/data/backgrounds
+  min_visib: 0.1
+augment:
+  rotation_deg: 15
+  tilt_deg: 8
+  scale: [0.75, 1.35]
+  shift: 0.15
+loss:
+  kind: ploss
+  l_depth: 6.0
+schedule:
+  epochs: 6
+  epoch_size: 512
+  batch_size: 8
+  optimizer: adamw
+  lr: 0.0001
+  freeze_blocks: 6
+  warmup_epochs: 0.5
+  ema_decay: 0.999
+  workers: 1
+  threads: 2
+  seed: 1
+  val_every: 4
+  fixed_batchnorm: true
+  quantization_aware: true
+out: runs/train
+init: ../runs/train/lmo_lite0_n_direct_fbn_depth_dev100_seed1/last.pt
+direct_pose: true
