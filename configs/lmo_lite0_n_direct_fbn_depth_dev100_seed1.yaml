@@ -3,6 +3,10 @@
 # configs/lmo_lite0_n_direct_fbn_depth_seed1.yaml passes; its last QAT EMA weights are then
 # averaged with those of configs/lmo_lite0_n_direct_fbn_depth_qat_dev100.yaml.
 # Run: bislim6d train configs/lmo_lite0_n_direct_fbn_depth_dev100_seed1.yaml --no-val --out runs/train/lmo_lite0_n_direct_fbn_depth_dev100_seed1
+# Init (renamed 2026-12-25, when these runs replaced the shipped files): the shipped fp32
+# file as it was until then, `mkdir -p runs/init && git show
+# 9623c1b:models/bislim6d_lmo_lite0_dev100.onnx > runs/init/bislim6d_lmo_lite0_dev100_9623c1b.onnx`
+# (the runs read it from models/, where it stood then).
 name: lmo_lite0_n_direct_fbn_depth_dev100_seed1
 network: bislim
 size: n
@@ -42,5 +46,5 @@ schedule:
   val_every: 4
   fixed_batchnorm: true
 out: runs/train
-init: ../models/bislim6d_lmo_lite0_dev100.onnx
+init: ../runs/init/bislim6d_lmo_lite0_dev100_9623c1b.onnx
 direct_pose: true

@@ -9,8 +9,8 @@
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
   ADD(-S) (0.1 d), plain, with test-time augmentation and with region refinement (the
   contour sidecar shipped beside each model), must not regress by more than a small
-  margin below the measured figures (wider for INT8 on CPUs without VNNI); region
-  refinement must raise the 2D rate on this CPU. The shipped model was trained on these
+  margin below the measured figures (wider for INT8 on CPUs unlike the one that measured
+  them); region refinement must raise ADD(-S) on this CPU. The shipped model was trained on these
   frames (its last stage on all 100 dev frames): a regression guard, not an accuracy figure.
 """
 
@@ -38,38 +38,32 @@ CENTROID_PX = 10.0
 # Measured figures (models/README.md, models/history.md) and the regression margins below them.
 EXAMPLE_RATE = {  # of 16
     "bislim6d_lmo_lite0_dev100": 0.6875,
-    "bislim6d_lmo_lite0_dev100_int8": 0.6875,
+    "bislim6d_lmo_lite0_dev100_int8": 0.5625,
 }
 EXAMPLE_MARGIN = 0.1
-#: the INT8 file's rate where onnxruntime's INT8 kernels saturate (AVX2 without VNNI:
-#: benchmarks/results/int8_kernels.md), measured on a family-23 AMD EPYC on 2026-12-24
-EXAMPLE_RATE_WITHOUT_VNNI = {"bislim6d_lmo_lite0_dev100_int8": 0.5}
 VAL_FIRST_FRAMES = 10  # the first 10 val frames with BOP19 targets (74 instances)
 VAL_RATES = {  # (model, tta) -> measured rates
-    ("bislim6d_lmo_lite0_dev100", False): {"proj_5px": 0.792, "add_s_01d": 0.434},
-    ("bislim6d_lmo_lite0_dev100", True): {"proj_5px": 0.85, "add_s_01d": 0.421},
-    ("bislim6d_lmo_lite0_dev100_int8", False): {"proj_5px": 0.79, "add_s_01d": 0.39},
-    ("bislim6d_lmo_lite0_dev100_int8", True): {"proj_5px": 0.85, "add_s_01d": 0.445},
+    ("bislim6d_lmo_lite0_dev100", False): {"proj_5px": 0.874, "add_s_01d": 0.588},
+    ("bislim6d_lmo_lite0_dev100", True): {"proj_5px": 0.927, "add_s_01d": 0.603},
+    ("bislim6d_lmo_lite0_dev100_int8", False): {"proj_5px": 0.876, "add_s_01d": 0.439},
+    ("bislim6d_lmo_lite0_dev100_int8", True): {"proj_5px": 0.913, "add_s_01d": 0.515},
 }
 REFINED_RATES = {  # measured with refine="region" on the same frames
-    "bislim6d_lmo_lite0_dev100": {"proj_5px": 0.844, "add_s_01d": 0.487},
-    "bislim6d_lmo_lite0_dev100_int8": {"proj_5px": 0.833, "add_s_01d": 0.459},
+    "bislim6d_lmo_lite0_dev100": {"proj_5px": 0.899, "add_s_01d": 0.728},
+    "bislim6d_lmo_lite0_dev100_int8": {"proj_5px": 0.888, "add_s_01d": 0.674},
 }
 MARGIN = 0.05
 #: INT8 arithmetic depends on the CPU: without VNNI (AVX2 alone) onnxruntime's u8s8 dot
-#: products saturate. The Lite0 chain's INT8 file lost 4.2 points of val_blocks ADD(-S)
-#: against fp32 on an AMD EPYC; its retrain lost none on a VNNI Xeon
-#: (benchmarks/results/accuracy_levers.md).
-#: The INT8 figures above were measured on a VNNI Xeon; on other CPUs their margin is wider.
-INT8_AS_MEASURED = any(isa in machine_info()["isa"] for isa in ("avx512_vnni", "avx_vnni"))
+#: products saturate (benchmarks/results/int8_kernels.md). The figures above were measured
+#: on 2026-12-25 on a 2-core AMD EPYC of family 25 without VNNI; on CPUs with VNNI the INT8
+#: file's margin is wider.
+INT8_AS_MEASURED = not any(isa in machine_info()["isa"] for isa in ("avx512_vnni", "avx_vnni"))
 INT8_OTHER_CPU_MARGIN = 0.15
 
 
 def _example_floor(model: Path) -> float:
-    """The lowest example rate ``model`` may reach here: the figure measured on a CPU like
-    this one less EXAMPLE_MARGIN, else the VNNI figure less the widened margin."""
-    if not INT8_AS_MEASURED and model.stem in EXAMPLE_RATE_WITHOUT_VNNI:
-        return EXAMPLE_RATE_WITHOUT_VNNI[model.stem] - EXAMPLE_MARGIN
+    """The lowest example rate ``model`` may reach here: the measured figure less
+    EXAMPLE_MARGIN, widened for INT8 on a CPU unlike the one that measured it."""
     return EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN)
 
 
@@ -136,4 +130,4 @@ def test_region_refinement_on_real_val_images(model: Path, lmo_dir: Path) -> Non
     for criterion, expected in REFINED_RATES[model.stem].items():
         assert refined[criterion] >= expected - _margin(model, MARGIN), (criterion, refined)
     plain = _val_rates(lmo_dir, PoseEstimator(model))
-    assert refined["proj_5px"] > plain["proj_5px"]
+    assert refined["add_s_01d"] > plain["add_s_01d"]
