@@ -100,8 +100,9 @@ def average_checkpoints(states: list[dict], names: list[str]) -> dict:
     Averaging helps only for runs that share one starting point (a model and the runs
     fine-tuned from it); the networks must agree in kind, size and classes, which fixes
     every tensor's shape. Integer buffers (BatchNorm step counters) come from the first
-    checkpoint. The result holds the first checkpoint's config and epoch and no optimizer
-    state: it can be exported, not resumed.
+    checkpoint. The result holds the first checkpoint's config and epoch, the config
+    names of all of them (``averaged_from``, which the export writes into the model's
+    training metadata) and no optimizer state: it can be exported, not resumed.
 
     Args:
         states: checkpoints read by ``load_checkpoint``, at least two.
@@ -124,6 +125,7 @@ def average_checkpoints(states: list[dict], names: list[str]) -> dict:
         "model": averaged,
         "ema": averaged,
         "epoch": states[0]["epoch"],
+        "averaged_from": [checkpoint_config(state).name for state in states],
     }
 
 

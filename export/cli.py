@@ -317,6 +317,8 @@ def export(
         "input_size": list(config.input_size),
         "crop_size": None if config.crop_size is None else list(config.crop_size),
     }
+    if "averaged_from" in state:  # a ``bislim6d average`` of these runs' configs
+        training["averaged_from"] = list(state["averaged_from"])
     if input_size is not None:
         config = dataclasses.replace(config, input_size=input_size)
     try:

@@ -51,6 +51,7 @@ def test_average_writes_the_mean_of_the_weights(tmp_path: Path) -> None:
         else:
             assert torch.equal(value, wa[key])
     assert not any(torch.equal(wa[k], wb[k]) for k in wa if wa[k].is_floating_point())
+    assert averaged["averaged_from"] == ["a", "b"]  # the runs' config names
     model_from_checkpoint(averaged)  # loads into the network
 
 

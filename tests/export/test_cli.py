@@ -203,6 +203,17 @@ def test_average_checks_its_output_before_the_work(checkpoint, tmp_path) -> None
     assert not (tmp_path / "mean.pt").exists()
 
 
+def test_an_exported_average_names_the_runs_it_averages(checkpoint, tmp_path) -> None:
+    from bislim6d.runtime.model import load_model
+
+    mean, model = tmp_path / "mean.pt", tmp_path / "mean.onnx"
+    assert run_main("average", checkpoint, checkpoint, "--out", mean)[0] == 0
+    assert run_main("export", mean, "--out", model)[0] == 0
+    training = load_model(model)[1].training
+    assert training["averaged_from"] == ["cube", "cube"]
+    assert training["checkpoint"] == "mean.pt"
+
+
 def test_threshold_sets_and_removes_a_models_conf_threshold_and_per_class_limit(tmp_path) -> None:
     import onnx
 
