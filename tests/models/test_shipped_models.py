@@ -35,7 +35,7 @@ MIN_VISIB = 0.5
 
 CENTROID_PX = 10.0
 
-# Measured figures (models/README.md, models/history.md) and the regression margins below them.
+# Figures measured with the helpers below on the shipped files, and the margins below them.
 EXAMPLE_RATE = {  # of 16
     "bislim6d_lmo_lite0_dev100": 0.6875,
     "bislim6d_lmo_lite0_dev100_int8": 0.5625,
@@ -59,12 +59,6 @@ MARGIN = 0.05
 #: file's margin is wider.
 INT8_AS_MEASURED = not any(isa in machine_info()["isa"] for isa in ("avx512_vnni", "avx_vnni"))
 INT8_OTHER_CPU_MARGIN = 0.15
-
-
-def _example_floor(model: Path) -> float:
-    """The lowest example rate ``model`` may reach here: the measured figure less
-    EXAMPLE_MARGIN, widened for INT8 on a CPU unlike the one that measured it."""
-    return EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN)
 
 
 def _margin(model: Path, margin: float) -> float:
@@ -100,7 +94,7 @@ def _example_localisation_rate(estimator: PoseEstimator) -> float:
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
 def test_objects_located_on_the_example_images(model: Path) -> None:
     rate = _example_localisation_rate(PoseEstimator(model))
-    assert rate >= _example_floor(model), rate
+    assert rate >= EXAMPLE_RATE[model.stem] - _margin(model, EXAMPLE_MARGIN), rate
 
 
 def _val_rates(lmo_dir: Path, estimator: PoseEstimator) -> dict[str, float]:
