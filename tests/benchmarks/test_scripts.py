@@ -352,6 +352,29 @@ def test_render_speed_times_the_whole_pipeline_and_its_stages(tmp_path, lmo_dir)
     assert "--n 2 --workers 1 --scenes float" in (tmp_path / "render_speed.md").read_text()
 
 
+def test_ablation_trains_each_row_from_the_config_and_scores_it_on_its_val_split(tmp_path):
+    example = SCRIPTS.parent / "examples" / "lmo_synth"
+    config = tmp_path / "tiny.yaml"
+    config.write_text(
+        "name: tiny\nnetwork: bislim\nsize: n\ninput_size: [96, 128]\n"
+        "obj_ids: [1, 5, 6, 8, 9, 10, 11, 12]\n"
+        f"data:\n  train:\n    - {{root: {example}, split: test}}\n"
+        f"  val: {{root: {example}, split: test}}\n"
+    )
+    budget = ["--rows", "yolo6d", "--epochs", "1", "--epoch-size", "8"]
+    folders = ["--runs", str(tmp_path / "runs"), "--out", str(tmp_path)]
+    run_script("ablation.py", "--config", str(config), *budget, *folders)
+    record = json.loads((tmp_path / "ablation.json").read_text())
+    assert list(record["rows"]) == ["yolo6d"] and record["steps"] == 1
+    report = json.loads((tmp_path / "runs" / "yolo6d" / "eval.json").read_text())
+    assert report["frames"] == len(BopDataset(example, "test").frames)  # the val split, all of it
+    assert record["rows"]["yolo6d"]["mean"] == report["mean"]
+    info = subprocess.run([*CLI, "info", str(tmp_path / "runs" / "yolo6d" / "yolo6d.onnx")],
+                          capture_output=True, text=True, check=True).stdout  # fmt: skip
+    assert '"network": "yolo6d"' in info and '"loss": "yolo6d"' in info  # the row's overrides
+    assert "`python benchmarks/ablation.py --config " in (tmp_path / "ablation.md").read_text()
+
+
 def test_train_processes_trains_with_one_process_and_with_torchrun(tmp_path):
     run_script("train_processes.py", "--processes", "2", "--batch", "2", "--epoch-size", "4",
                "--input-size", "64x64", "--epochs", "2", "--out", str(tmp_path))  # fmt: skip
