@@ -226,6 +226,7 @@ def _refine_settings(frames: list[tuple[dict[str, float], int]]) -> dict:
 
 def _pipeline_settings(estimator: PoseEstimator, images: list[np.ndarray]) -> dict:
     """What a pipeline benchmark measured: the estimator's settings and the images."""
+    refiner = estimator.region_refiner
     return {
         "mode": "pipeline",
         "backend": estimator.backend,
@@ -239,6 +240,7 @@ def _pipeline_settings(estimator: PoseEstimator, images: list[np.ndarray]) -> di
         "pnp": estimator.postprocessor.pnp.method,
         "pose": estimator.postprocessor.pose,
         "refine": estimator.refine,
+        "refine_steps": refiner and len(refiner.settings.scales),
         "passes": len(estimator.shifts),
     }
 

@@ -21,7 +21,7 @@ from .model import load_model
 from .openvino_backend import DEFAULT_PRECISION, OpenVinoSession
 from .pnp import PnPSolver
 from .postprocess import PostProcessor, Timings
-from .region import RegionRefiner
+from .region import RegionRefiner, RegionSettings
 
 #: Pose refinements: None (none), "lm" (keypoint Levenberg-Marquardt), "region" (contour).
 REFINE_MODES = (None, "lm", "region")
@@ -63,6 +63,9 @@ class PoseEstimator:
         pose: how poses are made, one of ``postprocess.POSE_MODES``; None for the
             model's default (``pnp``, or ``postprocess.DEFAULT_DIRECT_POSE`` for models
             with direct pose channels).
+        refine_steps: Gauss-Newton steps of ``refine="region"`` (>= 1); None for the
+            ``RegionSettings`` default (5). Fewer are faster and recover less of the
+            network's pose error (``RegionSettings.with_steps``).
 
     Options out of range raise ``OptionError`` (a ValueError), bad cameras ``CameraError``.
     One estimator may be called from several threads; ``last_timings`` is per thread.
@@ -92,9 +95,13 @@ class PoseEstimator:
         backend: str = "onnxruntime",
         precision: str = DEFAULT_PRECISION,
         pose: str | None = None,
+        refine_steps: int | None = None,
     ) -> None:
         if refine not in REFINE_MODES:
             raise OptionError(f"unknown refinement {refine!r}; choose from {REFINE_MODES}")
+        if refine_steps is not None and refine != "region":
+            raise OptionError(f'refine_steps applies to refine="region", not {refine!r}')
+        settings = None if refine_steps is None else RegionSettings().with_steps(refine_steps)
         solver = PnPSolver(pnp, refine == "lm")
         self.refine = refine
         self.shifts = TTA_SHIFTS if checks.flag("tta", tta) else NO_SHIFT
@@ -111,15 +118,16 @@ class PoseEstimator:
         self.postprocessor = PostProcessor(
             self.spec, conf, iou, solver, max_detections, max_per_class, pose
         )
-        self.region_refiner = self._region_refiner() if refine == "region" else None
+        self.region_refiner = self._region_refiner(settings) if refine == "region" else None
         self._local = threading.local()
 
-    def _region_refiner(self) -> RegionRefiner:
-        """The refiner over the model's contour sidecar (ModelFormatError without one)."""
+    def _region_refiner(self, settings: RegionSettings | None) -> RegionRefiner:
+        """The refiner over the model's contour sidecar (ModelFormatError without one),
+        with ``settings`` (None: the defaults)."""
         sidecar = contour_sidecar_path(self.model_path)
         models = load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters)
         control_points = dict(zip(self.spec.obj_ids, self.spec.keypoints_3d, strict=True))
-        return RegionRefiner(models, control_points=control_points)
+        return RegionRefiner(models, settings, control_points)
 
     @property
     def precision(self) -> str | None:

@@ -121,6 +121,16 @@ class RegionSettings:
         if not 0 < checks.non_negative("step_contrast", self.step_contrast) < 0.5:
             raise OptionError(f"step_contrast must lie in (0, 0.5), got {self.step_contrast!r}")
 
+    def with_steps(self, steps: int) -> RegionSettings:
+        """These settings with ``steps`` Gauss-Newton steps: the first ``steps`` scales
+        (the last one repeated beyond them) and the histogram retakes before them. Each
+        step of the default five adds ADD(-S) and costs about 0.5 ms per object
+        (benchmarks/results/region_refine.md, "Fewer steps")."""
+        steps = checks.count("steps", steps)
+        scales = self.scales[:steps] + self.scales[-1:] * max(0, steps - len(self.scales))
+        refresh = tuple(step for step in self.histogram_refresh if step < steps)
+        return replace(self, scales=scales, histogram_refresh=refresh)
+
 
 def _tuple(name: str, value: object, empty: bool = True) -> tuple:
     """``value`` when it is a tuple (non-empty unless ``empty``), else OptionError."""

@@ -25,8 +25,10 @@ from .options import (
     POSE_OPTION,
     PRECISION_OPTION,
     REFINE_OPTION,
+    REFINE_STEPS_OPTION,
     THREADS_OPTION,
     TTA_OPTION,
+    refine_steps_for,
     track_options,
     track_refinement,
 )
@@ -80,11 +82,12 @@ from .options import (
 )
 @POSE_OPTION
 @REFINE_OPTION
+@REFINE_STEPS_OPTION
 @track_options
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_class,
               backends, precision, postprocess_only, objects, size, gflops, peak,
-              pose, refine, track, detect_every, as_json) -> None:  # fmt: skip
+              pose, refine, refine_steps, track, detect_every, as_json) -> None:  # fmt: skip
     """Time each stage (median and p90 ms) and the end-to-end FPS.
 
     Stages: preprocess (letterbox, HWC->CHW, /255), inference (the backend), postprocess
@@ -102,6 +105,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
             "--gflops and --peak rate the network, which --track skips on most frames"
         )
     refine = track_refinement(track, refine)
+    refine_steps = refine_steps_for(refine, refine_steps)
     if postprocess_only:
         if model is not None:
             spec = load_model(model, threads=1)[1]
@@ -122,6 +126,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
             estimator = PoseEstimator(
                 model, threads=threads, pnp=pnp_method, tta=tta, max_per_class=max_per_class,
                 backend=backend, precision=precision, pose=pose, refine=refine,
+                refine_steps=refine_steps,
             )  # fmt: skip
             if estimator.camera is None:  # any camera will do for timing
                 estimator.camera = SYNTHETIC_K

@@ -21,6 +21,7 @@ from .console import IMAGE_ERRORS, MAX_PIXELS_OPTION, count, list_problems, prog
 from .options import (
     MODEL_ARGUMENT,
     model_options,
+    refine_steps_for,
     split_options,
     threshold_note,
     timing_summary,
@@ -49,8 +50,8 @@ from .options import (
 @MAX_PIXELS_OPTION
 @model_options
 def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detect_every,
-             max_pixels, conf, iou, threads, pnp_method, refine, max_det, max_per_class, tta,
-             backend, precision, pose) -> None:  # fmt: skip
+             max_pixels, conf, iou, threads, pnp_method, refine, refine_steps, max_det,
+             max_per_class, tta, backend, precision, pose) -> None:  # fmt: skip
     """Score MODEL on BOP_DIR: 2D projection 5 px, ADD(-S) 0.1 d, 5cm5deg, recall.
 
     Each image is processed with its own camera from scene_camera.json. Metrics use the
@@ -66,7 +67,7 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detec
     target_list = evaluation.read_targets(targets) if targets else None
     estimator = PoseEstimator(
         model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision, pose,
+        backend, precision, pose, refine_steps_for(refine, refine_steps),
     )  # fmt: skip
     trackers: dict[int, Tracker] = {}  # one per scene
     timings, failures = [], []

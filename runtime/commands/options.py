@@ -49,6 +49,11 @@ REFINE_OPTION = click.option(
     "region (align the object's contour with the image; needs MODEL.contours.npz beside "
     "the model, made by `bislim6d contours`) [default: no refinement].",
 )  # fmt: skip
+REFINE_STEPS_OPTION = click.option(
+    "--refine-steps", type=click.IntRange(1), default=None, metavar="N",
+    help="Steps of --refine region (and --track's detection frames): fewer are faster, "
+    "less accurate (about 0.5 ms per object per step) [default: 5].",
+)  # fmt: skip
 MAX_PER_CLASS_OPTION = click.option(
     "--max-per-class", type=click.IntRange(0), default=None, metavar="N",
     help="Keep at most N detections of each class per image, the best after NMS (1 for "
@@ -70,8 +75,8 @@ class Probability(click.ParamType):
 
 
 def model_options(command: Callable) -> Callable:
-    """--conf, --iou, --threads, --pnp, --refine, --max-det, --max-per-class, --tta,
-    --backend, --precision, --pose."""
+    """--conf, --iou, --threads, --pnp, --refine, --refine-steps, --max-det,
+    --max-per-class, --tta, --backend, --precision, --pose."""
     decorators = [
         click.option("--conf", type=Probability(),
                      help="Class-specific score threshold [default: the model's conf_threshold "
@@ -82,6 +87,7 @@ def model_options(command: Callable) -> Callable:
         click.option("--pnp", "pnp_method", type=click.Choice(PNP_METHODS), default="sqpnp",
                      show_default=True, help="PnP solver."),
         REFINE_OPTION,
+        REFINE_STEPS_OPTION,
         click.option("--max-det", default=DEFAULT_MAX_DETECTIONS, show_default=True,
                      type=click.IntRange(1), help="At most this many detections per image."),
         MAX_PER_CLASS_OPTION,
@@ -117,6 +123,13 @@ def track_refinement(track: bool, refine: str | None) -> str | None:
     if refine == "lm":
         raise click.UsageError("--track follows objects by --refine region, not lm")
     return "region"
+
+
+def refine_steps_for(refine: str | None, steps: int | None) -> int | None:
+    """--refine-steps, which only --refine region (or --track) takes."""
+    if steps is not None and refine != "region":
+        raise click.UsageError("--refine-steps sets the steps of --refine region or --track")
+    return steps
 
 
 def threshold_note(

@@ -35,6 +35,7 @@ from .console import (
 from .options import (
     MODEL_ARGUMENT,
     model_options,
+    refine_steps_for,
     threshold_note,
     timing_summary,
     track_options,
@@ -73,8 +74,8 @@ from .predict_outputs import PredictOutputs
 @MAX_PIXELS_OPTION
 @model_options
 def predict(model, source, camera, recursive, out, exist_ok, save_images, verbose, track,
-            detect_every, max_pixels, conf, iou, threads, pnp_method, refine, max_det,
-            max_per_class, tta, backend, precision, pose) -> None:  # fmt: skip
+            detect_every, max_pixels, conf, iou, threads, pnp_method, refine, refine_steps,
+            max_det, max_per_class, tta, backend, precision, pose) -> None:  # fmt: skip
     """Estimate poses in SOURCE: an image, a folder, a quoted glob or a video.
 
     Writes annotated images, one JSON per image (json/NAME.EXT.json) and a BOP results
@@ -88,7 +89,7 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
     inputs = Source(source, recursive, max_pixels)
     estimator = PoseEstimator(
         model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision, pose,
+        backend, precision, pose, refine_steps_for(refine, refine_steps),
     )  # fmt: skip
     cameras = ImageCameras(estimator.camera, load_camera(camera) if camera else None)
     if not cameras.available_for(inputs.files):

@@ -46,6 +46,7 @@ def model(tmp_path_factory):
         {"max_per_class": -1},
         {"tta": "yes"},
         {"refine": 1},
+        {"refine_steps": 3},  # without refine="region"
     ],
     ids=lambda o: f"{next(iter(o))}={next(iter(o.values()))!r}",
 )

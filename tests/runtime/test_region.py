@@ -55,6 +55,30 @@ def test_perturbed_poses_are_pulled_back(refiner):
     assert deg < 0.4 * start_deg
 
 
+def test_more_steps_pull_a_perturbed_pose_back_further(refiner):
+    """One Gauss-Newton step of 1 px moves the outline at most about a pixel: from 29 mm
+    off, the default five leave a smaller median translation error than one."""
+    one_step = RegionRefiner(refiner.models, RegionSettings().with_steps(1))
+    errors = {refiner: [], one_step: []}
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        R, t = rotation(rng), np.array([30.0, -20.0, 700.0])
+        image = _scene(rng, R, t)
+        for candidate, found in errors.items():
+            (refined,) = candidate(image, K, [_detection(R, t * 1.04 + [6.0, -4.0, 0.0])])
+            found.append(np.linalg.norm(refined.t - t))
+    assert np.median(errors[refiner]) < 0.7 * np.median(errors[one_step])
+
+
+def test_with_steps_keeps_the_first_steps_and_their_histogram_retakes():
+    settings = RegionSettings(scales=(2.0, 1.0, 1.0, 1.0), histogram_refresh=(1, 3))
+    assert settings.with_steps(2) == replace(settings, scales=(2.0, 1.0), histogram_refresh=(1,))
+    assert settings.with_steps(6).scales == (2.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    assert settings.with_steps(6).histogram_refresh == (1, 3)
+    with pytest.raises(OptionError, match="steps"):
+        settings.with_steps(0)
+
+
 def test_the_true_pose_stays_put(refiner):
     rng = np.random.default_rng(3)
     R, t = rotation(rng), np.array([0.0, 10.0, 650.0])

@@ -67,6 +67,17 @@ def _eval(model, bop, *options) -> dict:
     return json.loads(result.stdout)["mean"]
 
 
+def test_refine_steps_sets_the_region_refinement_of_the_commands(sequence):
+    root, model, _ = sequence
+    one_step = _eval(model, root / "bop", "--refine", "region", "--refine-steps", "1")
+    default = _eval(model, root / "bop", "--refine", "region")
+    assert one_step != default  # the constant detection drifts: one step recovers less
+    assert one_step["add_s_01d"] <= default["add_s_01d"]
+    result = CliRunner().invoke(cli, ["eval", str(model), str(root / "bop"), "--refine-steps", "2"])
+    assert result.exit_code == 2  # a usage error: the steps of a refinement not asked for
+    assert "Error: --refine-steps sets the steps of --refine region" in result.output
+
+
 def test_tracking_follows_what_the_detections_lose(sequence):
     root, model, poses = sequence
     plain = _eval(model, root / "bop")
