@@ -7,6 +7,7 @@ import argparse
 import json
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -26,6 +27,8 @@ LMO = SHARED / "data" / "lmo"
 # The last commit that shipped the CSPDarknet nano (models/bislim6d_lmo_n{,_int8}.onnx),
 # which the nano's INT8 and OpenVINO studies measure.
 NANO_COMMIT = "3678054"
+#: The bislim6d command of this interpreter's environment (a venv need not be on PATH).
+BISLIM6D = str(Path(sys.executable).parent / "bislim6d")
 
 
 def git_file(work: Path, commit: str, path: str) -> Path:

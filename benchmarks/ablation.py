@@ -29,15 +29,13 @@ import sys
 import time
 from pathlib import Path
 
-from _common import REPO, add_results_option, write_results
+from _common import BISLIM6D, REPO, add_results_option, write_results
 
 from bislim6d.export.config import TrainConfig, load_config
 from bislim6d.export.schema import ConfigError
 
 CONFIG = REPO / "configs" / "ablation" / "lmo_scratch_table.yaml"
 RUNS = REPO / "benchmarks" / "runs" / "ablation"
-#: The bislim6d command of this interpreter (a venv need not be on PATH).
-CLI = [sys.executable, "-c", "from bislim6d.runtime.cli import main; main()"]
 YOLO6D_LOSS = ["loss.kind=yolo6d", "loss.conf_warmup_epochs=1"]
 ROWS = {
     "yolo6d": ("Darknet-19 (YOLO6D), YOLO6D loss", ["network=yolo6d", *YOLO6D_LOSS]),
@@ -49,7 +47,7 @@ ROWS = {
 
 def _run(args: list[str]) -> None:
     print("+ bislim6d", " ".join(args), flush=True)
-    subprocess.run([*CLI, *args], check=True, cwd=REPO)
+    subprocess.run([BISLIM6D, *args], check=True, cwd=REPO)
 
 
 def eval_arguments(config: TrainConfig, max_per_class: int) -> list[str]:

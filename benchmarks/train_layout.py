@@ -21,11 +21,10 @@ import re
 import shutil
 import statistics
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-from _common import cpu_label, write_results
+from _common import BISLIM6D, cpu_label, write_results
 
 from bislim6d.export.config import load_config
 from bislim6d.runtime.benchmark import machine_info
@@ -51,7 +50,7 @@ def epoch_seconds(config: Path, value: str, out: Path, args: argparse.Namespace)
         "schedule.threads": args.threads,
         args.key: value,
     }
-    command = [str(Path(sys.executable).parent / "bislim6d"), "train", str(config)]
+    command = [BISLIM6D, "train", str(config)]
     command += ["--out", str(out), "--no-val"]
     command += [a for key, value in settings.items() for a in ("--set", f"{key}={value}")]
     command += [a for extra in args.set for a in ("--set", extra)]

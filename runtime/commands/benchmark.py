@@ -28,9 +28,8 @@ from .options import (
     REFINE_STEPS_OPTION,
     THREADS_OPTION,
     TTA_OPTION,
-    refine_steps_for,
+    refinement,
     track_options,
-    track_refinement,
 )
 
 
@@ -104,8 +103,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
         raise click.UsageError(
             "--gflops and --peak rate the network, which --track skips on most frames"
         )
-    refine = track_refinement(track, refine)
-    refine_steps = refine_steps_for(refine, refine_steps)
+    refine, refine_steps = refinement(track, refine, refine_steps)
     if postprocess_only:
         if model is not None:
             spec = load_model(model, threads=1)[1]

@@ -21,12 +21,11 @@ from .console import IMAGE_ERRORS, MAX_PIXELS_OPTION, count, list_problems, prog
 from .options import (
     MODEL_ARGUMENT,
     model_options,
-    refine_steps_for,
+    refinement,
     split_options,
     threshold_note,
     timing_summary,
     track_options,
-    track_refinement,
 )
 
 
@@ -59,7 +58,7 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detec
     be read are listed and scored as missed (exit code 1). With --track each scene is one
     sequence, its frames in image id order.
     """
-    refine = track_refinement(track, refine)
+    refine, refine_steps = refinement(track, refine, refine_steps)
     to_stdout = json_path is not None and str(json_path) == "-"
     if json_path is not None and not to_stdout:
         check_writable_file(json_path)  # fail now, not after the evaluation
@@ -67,7 +66,7 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detec
     target_list = evaluation.read_targets(targets) if targets else None
     estimator = PoseEstimator(
         model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision, pose, refine_steps_for(refine, refine_steps),
+        backend, precision, pose, refine_steps,
     )  # fmt: skip
     trackers: dict[int, Tracker] = {}  # one per scene
     timings, failures = [], []

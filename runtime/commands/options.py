@@ -115,21 +115,16 @@ def track_options(command: Callable) -> Callable:
     )(command)  # fmt: skip
 
 
-def track_refinement(track: bool, refine: str | None) -> str | None:
-    """The estimator's refinement: --refine's, or "region" with --track (which refuses
-    --refine lm)."""
-    if not track:
-        return refine
-    if refine == "lm":
-        raise click.UsageError("--track follows objects by --refine region, not lm")
-    return "region"
-
-
-def refine_steps_for(refine: str | None, steps: int | None) -> int | None:
-    """--refine-steps, which only --refine region (or --track) takes."""
+def refinement(track: bool, refine: str | None, steps: int | None) -> tuple[str | None, int | None]:
+    """The estimator's refinement and its steps: --refine's, or "region" with --track
+    (which refuses --refine lm); --refine-steps, which only a region refinement takes."""
+    if track:
+        if refine == "lm":
+            raise click.UsageError("--track follows objects by --refine region, not lm")
+        refine = "region"
     if steps is not None and refine != "region":
         raise click.UsageError("--refine-steps sets the steps of --refine region or --track")
-    return steps
+    return refine, steps
 
 
 def threshold_note(

@@ -35,11 +35,10 @@ from .console import (
 from .options import (
     MODEL_ARGUMENT,
     model_options,
-    refine_steps_for,
+    refinement,
     threshold_note,
     timing_summary,
     track_options,
-    track_refinement,
 )
 from .predict_outputs import PredictOutputs
 
@@ -85,11 +84,11 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
     skipped; unreadable images are listed and the rest processed (exit code 1). Ctrl-C
     or SIGTERM stops after the current image, keeping everything finished.
     """
-    refine = track_refinement(track, refine)
+    refine, refine_steps = refinement(track, refine, refine_steps)
     inputs = Source(source, recursive, max_pixels)
     estimator = PoseEstimator(
         model, None, conf, iou, threads, pnp_method, refine, max_det, tta, max_per_class,
-        backend, precision, pose, refine_steps_for(refine, refine_steps),
+        backend, precision, pose, refine_steps,
     )  # fmt: skip
     cameras = ImageCameras(estimator.camera, load_camera(camera) if camera else None)
     if not cameras.available_for(inputs.files):
