@@ -123,9 +123,9 @@ class RegionSettings:
 
     def with_steps(self, steps: int) -> RegionSettings:
         """These settings with ``steps`` Gauss-Newton steps: the first ``steps`` scales
-        (the last one repeated beyond them) and the histogram retakes before them. Each
-        step of the default five adds ADD(-S) and costs about 0.5 ms per object
-        (benchmarks/results/region_refine.md, "Fewer steps")."""
+        (the last one repeated beyond them) and the histogram retakes before them. Fewer
+        steps cost less (0.5-0.65 ms per object per step on a 2-core AVX2 EPYC) and
+        recover less (benchmarks/results/region_refine.md, "Fewer steps")."""
         steps = checks.count("steps", steps)
         scales = self.scales[:steps] + self.scales[-1:] * max(0, steps - len(self.scales))
         refresh = tuple(step for step in self.histogram_refresh if step < steps)
