@@ -401,30 +401,25 @@ class _Region:
         it (keeping only pixels outside); None when too few pixels."""
         bins, ignored, low = crop.bins, crop.ignored, crop.low
         height, width = bins.shape
-        inside = _fill(bins.shape, [outline - low])
+        inside = _fill(bins.shape, [outline - low]).ravel() > 0
         size = 1 << (3 * HISTOGRAM_BITS)
         steps = np.arange(1, settings.ring + 1, dtype=np.float64)
         offsets = np.concatenate([-steps, steps])  # inside first, then outside
-        xy = np.rint(outline[:, None] - low + offsets[None, :, None] * normals[:, None])
-        x, y = xy[..., 0].astype(np.intp), xy[..., 1].astype(np.intp)  # (P, 2 ring)
-        ok = (x >= 0) & (y >= 0) & (x < width) & (y < height)
-        pixel = (y * width + x)[ok]  # flat crop index of each sample on the crop
-        outside = np.broadcast_to(offsets > 0, ok.shape)[ok]
-        keep = (inside.ravel()[pixel] > 0) != outside
-        keep &= ~ignored.ravel()[pixel]
-        side_bins = bins.ravel()[pixel[keep]] + size * outside[keep]
-        counts = np.bincount(side_bins, minlength=2 * size)
+        outside = offsets > 0
+        x = np.rint((outline[:, 0] - low[0])[:, None] + offsets * normals[:, 0, None])
+        y = np.rint((outline[:, 1] - low[1])[:, None] + offsets * normals[:, 1, None])
+        x, y = x.astype(np.intp), y.astype(np.intp)  # (P, 2 ring)
+        on_crop = (x >= 0) & (y >= 0) & (x < width) & (y < height)
+        pixel = np.where(on_crop, y * width + x, 0)  # flat crop index of each sample
+        keep = on_crop & (inside[pixel] != outside) & ~ignored.ravel()[pixel]
+        seen = bins.ravel()[pixel[keep]]
+        counts = np.bincount(
+            seen + size * np.broadcast_to(outside, keep.shape)[keep], minlength=2 * size
+        )
         fg, bg = counts[:size], counts[size:]
-        fg_count, bg_count = fg.sum(), bg.sum()
-        if fg_count < 20 or bg_count < 20:
+        if fg.sum() < 20 or bg.sum() < 20:
             return None
-        # P(foreground | colour) of each crop pixel from the histograms (with the prior
-        # count in every bin), looked up per pixel: a crop holds about as many pixels as
-        # the histograms have bins
-        prior = np.float32(settings.histogram_prior)
-        fg_share = (fg[bins].astype(np.float32) + prior) / np.float32(fg_count + prior * size)
-        bg_share = (bg[bins].astype(np.float32) + prior) / np.float32(bg_count + prior * size)
-        probability_map = (fg_share + np.float32(1e-6)) / (fg_share + bg_share + np.float32(2e-6))
+        probability_map = _foreground_table(fg, bg, seen, settings.histogram_prior)[bins]
         probability_map[ignored] = 0.5
         return cls(crop, probability_map)
 
@@ -434,13 +429,33 @@ class _Region:
         """(P, M) P(foreground) at ``offsets`` (M,) px along each line (points, normals:
         (P, 2)), bilinear between pixels; 0.5 (no information) off the crop and on
         ignored pixels."""
-        xy = points[:, None, :] + offsets[None, :, None] * normals[:, None, :] - self.crop.low
-        map_x = xy[..., 0].astype(np.float32)
-        map_y = xy[..., 1].astype(np.float32)
+        low = self.crop.low
+        map_x = (points[:, 0, None] + offsets * normals[:, 0, None] - low[0]).astype(np.float32)
+        map_y = (points[:, 1, None] + offsets * normals[:, 1, None] - low[1]).astype(np.float32)
         return cv2.remap(
             self.probability_map, map_x, map_y, cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_CONSTANT, borderValue=0.5,
         ).astype(np.float64)  # fmt: skip
+
+
+def _foreground_table(fg: np.ndarray, bg: np.ndarray, seen: np.ndarray, prior: float) -> np.ndarray:
+    """(B,) float32 P(foreground | colour bin) from the two histograms' counts (B,), with
+    ``prior`` added to every bin of both. Only the bins ``seen`` (S,) by either histogram
+    (repeats allowed) are worked out; every other bin holds the value of a bin neither saw.
+    (Per bin, not per crop pixel: the samples are a few thousand, a crop holds about as
+    many pixels as there are bins.)"""
+    prior = np.float32(prior)
+    fg_total = np.float32(fg.sum() + prior * len(fg))
+    bg_total = np.float32(bg.sum() + prior * len(bg))
+
+    def share(fg_counts: np.ndarray, bg_counts: np.ndarray) -> np.ndarray:
+        fg_share = (fg_counts.astype(np.float32) + prior) / fg_total
+        bg_share = (bg_counts.astype(np.float32) + prior) / bg_total
+        return (fg_share + np.float32(1e-6)) / (fg_share + bg_share + np.float32(2e-6))
+
+    table = np.full(len(fg), share(np.zeros(1, fg.dtype), np.zeros(1, bg.dtype))[0])
+    table[seen] = share(fg[seen], bg[seen])
+    return table
 
 
 def _line_crossings(
@@ -546,8 +561,11 @@ def _crossings(
     # least 0.5 - step_contrast, so the float64 product over the samples cannot underflow
     rest, rise = 1 - inside, 2 * inside - 1
     likelihood = np.ones((len(foreground), len(candidates)))  # (P, D)
-    for m in range(len(offsets)):  # over the M samples, each pass (P, D) wide
-        likelihood *= rest[m] + rise[m] * foreground[:, m, None]
+    factor = np.empty_like(likelihood)
+    for m, sample in enumerate(foreground.T):  # over the M samples, each pass (P, D) wide
+        np.multiply(sample[:, None], rise[m], out=factor)
+        factor += rest[m]
+        likelihood *= factor
     posterior = likelihood / likelihood.sum(axis=1, keepdims=True)
     mean = posterior @ candidates
     variance = posterior @ candidates**2 - mean**2
