@@ -30,7 +30,7 @@ runtime/bin/bislim6d predict "$repo/models/bislim6d_lmo_lite0_dev100_int8.onnx" 
     "$repo/examples/lmo_synth/test/000000/rgb" --out predict --no-save-images
 rows=$(($(wc -l <predict/results_bop.csv) - 1))
 [ "$rows" -gt 0 ] || { echo "wheel check: predict wrote no detections" >&2; exit 1; }
-for command in train export synth average threshold; do
+for command in train export synth average threshold new-config; do
     expected="Error: bislim6d $command needs the training extra: pip install \"bislim6d[train]\""
     status=0
     output=$(runtime/bin/bislim6d "$command" 2>&1) || status=$?
@@ -50,9 +50,11 @@ import bislim6d.export, bislim6d.runtime
 for package in (bislim6d.runtime, bislim6d.export):
     for module in pkgutil.walk_packages(package.__path__, package.__name__ + '.'):
         importlib.import_module(module.name)"
-for command in train export synth average threshold; do
+for command in train export synth average threshold new-config; do
     train/bin/bislim6d "$command" --help >/dev/null
 done
+train/bin/bislim6d new-config "$repo/examples/lmo_synth" starter.yaml --backbone cspdarknet \
+    --input-size 192x256 >/dev/null # writes a config that loads as train loads it
 networks=$(train/bin/python -c "from bislim6d.export.nn.model import NETWORKS; print(*NETWORKS)")
 smoke() { # NAME POSE TRAINING-OPTION...: train, export, predict with --pose POSE
     local name=$1 pose=$2

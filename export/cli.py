@@ -207,7 +207,7 @@ def _parity_inputs(spec: ModelSpec, calib_images: list[Path], count: int = 4) ->
     return np.concatenate(tensors)
 
 
-def _parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
+def parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
     """'480x640' -> (480, 640); both sides positive multiples of 32 (the coarsest stride)."""
     if value is None:
         return None
@@ -259,7 +259,7 @@ def _parse_input_size(ctx, param, value: str | None) -> tuple[int, int] | None:
 @click.option("--raw-weights", is_flag=True, help="Export the raw weights instead of the EMA.")
 @click.option(
     "--input-size",
-    callback=_parse_input_size,
+    callback=parse_input_size,
     help="Network input HxW, e.g. 480x640 (multiples of 32) [default: the training size].",
 )
 @click.option("--force", is_flag=True, help="Overwrite existing output files.")

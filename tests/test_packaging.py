@@ -19,7 +19,7 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {"runtime": "bislim6d/runtime", "export": "bislim6d/export"}
-TRAINING_COMMANDS = {"train", "export", "synth", "average", "threshold"}
+TRAINING_COMMANDS = {"train", "export", "synth", "average", "threshold", "new-config"}
 
 
 @pytest.fixture(scope="module")

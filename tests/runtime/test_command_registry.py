@@ -18,7 +18,7 @@ from bislim6d.runtime import cli
 from bislim6d.runtime.errors import Bislim6dError
 
 RUNTIME_DIR = Path(cli.__file__).resolve().parent
-TRAINING_COMMANDS = ["train", "export", "synth", "average", "threshold"]
+TRAINING_COMMANDS = ["train", "export", "synth", "average", "threshold", "new-config"]
 HAS_TRAINING_EXTRA = importlib.util.find_spec("torch") is not None
 
 
