@@ -118,6 +118,43 @@ def test_error_breakdown_rescores_at_the_true_depth_and_at_one_scale_per_object(
     assert [round(r["depth_ratio"], 3) for r in rows] == [1.05, 1.05, 1.0, 1.005]
 
 
+def test_support_plane_is_found_under_resting_cubes_and_pulls_their_depths_onto_it():
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        from support_plane import fit_support_plane, snapped
+    finally:
+        sys.path.remove(str(SCRIPTS))
+    rng = np.random.default_rng(1)
+    up = np.array([0.0, -np.cos(0.6), -np.sin(0.6)])  # a table seen from above, tilted
+    across = np.cross(up, [1.0, 0.0, 0.0])
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    cubes, t_true = [], []
+    for i in range(6):  # 80 mm cubes standing on the plane up . x = -400 mm
+        R = cv2.Rodrigues(up * rng.uniform(0, 6))[0]  # turned about the plane's normal
+        base = np.array([150 * (i - 2.5), 0.0, 1000.0]) + 90 * i * across
+        base += (-400 - up @ base) * up
+        local = (corners - 0.5) * 80 @ R.T
+        t = base - local[np.argmin(local @ up)]
+        cubes.append(local)
+        t_true.append(t)
+    t_true = np.array(t_true)
+    fitted_up, d = fit_support_plane([c + t for c, t in zip(cubes, t_true, strict=True)])
+    assert np.degrees(np.arccos(fitted_up @ up)) < 0.1 and abs(d + 400) < 0.1
+    t_noisy = t_true * rng.uniform(0.96, 1.04, size=(6, 1))  # depth scatter along the rays
+    t_back = snapped([c + t for c, t in zip(cubes, t_noisy, strict=True)], t_noisy, up, -400.0)
+    assert np.abs(t_back - t_true).max() < 1e-6
+    assert np.abs(t_noisy - t_true).max() > 10
+
+
+def test_support_plane_measures_the_ground_truth_and_the_simulation(tmp_path, lmo_dir):
+    args = ["--lmo", str(lmo_dir), "--frames", "3", "--draws", "1", "--sigma", "0.04"]
+    run_script("support_plane.py", *args, "--out", str(tmp_path))
+    record = json.loads((tmp_path / "support_plane.json").read_text())
+    assert record["frames"] == 3 and record["residual_mm"]["median"] < 10
+    assert [(r["sigma"], r["rho"]) for r in record["rows"]] == [(0.04, 0.0), (0.04, 0.5)]
+    assert all(0 <= r["before"] <= 100 and 0 <= r["after"] <= 100 for r in record["rows"])
+
+
 def test_depth_fusion_reproduces_the_runtime_depth_and_scores_the_variants(tmp_path, lmo_dir):
     sys.path.insert(0, str(SCRIPTS))
     try:
