@@ -43,13 +43,14 @@ lint: full-env
 	$(FULL_VENV)/bin/ruff check .
 	$(FULL_VENV)/bin/ruff format --check .
 
-# The runtime's tests run where torch is not installed; the rest where it is.
-# tests/test_packaging.py reads the wheel's contents (BISLIM6D_WHEEL: the one just built).
+# The runtime's tests run where torch is not installed; the rest where it is; both on
+# every core (pytest-xdist). tests/test_packaging.py reads the wheel's contents
+# (BISLIM6D_WHEEL: the one just built).
 test: runtime-env full-env lint wheel-check
 	$(RUNTIME_VENV)/bin/python -c "import sys, bislim6d.runtime.cli; assert 'torch' not in sys.modules"
-	$(RUNTIME_VENV)/bin/python -m pytest tests/runtime -q
+	$(RUNTIME_VENV)/bin/python -m pytest tests/runtime -q -n auto
 	BISLIM6D_WHEEL="$$(ls $(WHEEL_DIR)/bislim6d-*.whl)" \
-	    $(FULL_VENV)/bin/python -m pytest tests -q --ignore=tests/runtime
+	    $(FULL_VENV)/bin/python -m pytest tests -q -n auto --ignore=tests/runtime
 
 clean:
 	rm -rf $(RUNTIME_VENV) $(FULL_VENV) runs build $(WHEEL_DIR)

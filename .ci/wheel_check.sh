@@ -59,19 +59,33 @@ networks=$(train/bin/python -c "from bislim6d.export.nn.model import NETWORKS; p
 smoke() { # NAME POSE TRAINING-OPTION...: train, export, predict with --pose POSE
     local name=$1 pose=$2
     shift 2
-    echo "wheel check: $name: train 2 steps of configs/smoke.yaml, export, predict --pose $pose"
-    train/bin/bislim6d train "$repo/configs/smoke.yaml" "$@" --max-steps 2 \
-        --out "smoke-$name" >/dev/null 2>&1
-    train/bin/bislim6d export "smoke-$name/last.pt" >/dev/null 2>&1
+    train/bin/bislim6d train "$repo/configs/smoke.yaml" "$@" --max-steps 2 --out "smoke-$name"
+    train/bin/bislim6d export "smoke-$name/last.pt"
     runtime/bin/bislim6d predict "smoke-$name/smoke.onnx" --pose "$pose" \
-        "$repo/examples/lmo_synth/test/000000/rgb" --out "predict-$name" >/dev/null
+        "$repo/examples/lmo_synth/test/000000/rgb" --out "predict-$name"
     images=$(find "predict-$name/json" -name '*.json' | wc -l)
     [ "$images" -eq 4 ] || { echo "wheel check: $name: $images results, want 4" >&2; exit 1; }
 }
+# The smoke runs go two at a time (each is mostly one core's work), their output in
+# smoke-NAME.log, shown when one fails.
+parallel=2
+pending=()
+finish_oldest() {
+    local pid=${pending[0]%%:*} name=${pending[0]#*:}
+    pending=("${pending[@]:1}")
+    wait "$pid" || { echo "wheel check: $name failed:" >&2; cat "smoke-$name.log" >&2; exit 1; }
+}
+start_smoke() { # as smoke
+    echo "wheel check: $1: train 2 steps of configs/smoke.yaml, export, predict --pose $2"
+    smoke "$@" >"smoke-$1.log" 2>&1 &
+    pending+=("$!:$1")
+    if [ "${#pending[@]}" -ge "$parallel" ]; then finish_oldest; fi
+}
 for network in $networks; do
-    smoke "$network" pnp --set "network=$network"
+    start_smoke "$network" pnp --set "network=$network"
 done
-smoke bislim-direct direct --set network=bislim --set direct_pose=true
+start_smoke bislim-direct direct --set network=bislim --set direct_pose=true
+while [ "${#pending[@]}" -gt 0 ]; do finish_oldest; done
 echo "wheel check: passed (predict found $rows detections; training commands answer --help;"
 echo "  $networks and bislim with direct pose channels each trained, exported and ran in"
 echo "  the runtime-only install)"
