@@ -225,6 +225,8 @@ def _names(ctx, param, value: str | None) -> list[str] | None:
     names = [n.strip() for n in value.split(",")]
     if not all(names):
         raise click.BadParameter(f"{value!r}: expected comma-separated names, e.g. ape,can")
+    if len(set(names)) < len(names):
+        raise click.BadParameter(f"{value!r}: each object needs its own name")
     return names
 
 

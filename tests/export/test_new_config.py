@@ -81,6 +81,8 @@ def test_bad_input_is_one_error_line_and_writes_nothing(renders, tmp_path):
     config = tmp_path / "c.yaml"
     result = run_main("new-config", renders, config, "--names", "a,b")
     assert_one_error_line(result, "2 names for the 8 objects", "ids [1, 5, 6")
+    result = run_main("new-config", renders, config, "--names", ",".join(["ape"] * 8))
+    assert_one_error_line(result, "each object needs its own name", usage=True)
     result = run_main("new-config", tmp_path, config)
     assert_one_error_line(result, "no models/models_info.json", "bislim6d synth output")
     result = run_main(
