@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from _common import LMO, add_results_option, write_results
 
-from bislim6d.runtime.bop import BopDataset
+from bislim6d.runtime.bop import BopDataset, Frame
 
 #: mm, Cauchy scale of the plane fit's residuals (objects off the plane count less).
 ROBUST_MM = 10.0
@@ -68,6 +68,7 @@ def snapped(objects: list[np.ndarray], t: np.ndarray, up: np.ndarray, d: float) 
 
 
 def _object_points(dataset: BopDataset) -> dict[int, np.ndarray]:
+    """{obj_id: (P, 3) mm} evenly subsampled mesh vertices of each object, model frame."""
     points = {}
     for obj_id, model in dataset.objects.items():
         vertices = np.asarray(model.mesh.vertices, np.float64)
@@ -75,12 +76,13 @@ def _object_points(dataset: BopDataset) -> dict[int, np.ndarray]:
     return points
 
 
-def _frames(dataset: BopDataset, limit: int | None) -> list:
+def _frames(dataset: BopDataset, limit: int | None) -> list[Frame]:
+    """The frames with at least 3 annotated objects (a plane needs 3), the first ``limit``."""
     frames = [f for f in dataset.frames if len(f.gt) >= 3]
     return frames[:limit] if limit else frames
 
 
-def plane_residuals(dataset: BopDataset, points: dict, frames: list) -> np.ndarray:
+def plane_residuals(points: dict[int, np.ndarray], frames: list[Frame]) -> np.ndarray:
     """mm, every ground-truth object's lowest point off its frame's fitted plane."""
     residuals = []
     for frame in frames:
@@ -90,7 +92,15 @@ def plane_residuals(dataset: BopDataset, points: dict, frames: list) -> np.ndarr
     return np.concatenate(residuals)
 
 
-def simulated(dataset, points, frames, sigma, rho, draws, rng) -> tuple[float, float]:
+def simulated(
+    dataset: BopDataset,
+    points: dict[int, np.ndarray],
+    frames: list[Frame],
+    sigma: float,
+    rho: float,
+    draws: int,
+    rng: np.random.Generator,
+) -> tuple[float, float]:
     """Percent of objects within 0.1 d on the translation, before and after snapping to
     the fitted plane, over ``draws`` simulated depth scatters of every frame."""
     before = after = count = 0
@@ -123,7 +133,7 @@ def main() -> None:
     args.split_file = args.split_file or args.lmo / "splits" / "train_blocks.txt"
     dataset = BopDataset(args.lmo, "test", args.split_file)
     points, frames = _object_points(dataset), _frames(dataset, args.frames)
-    residual = np.abs(plane_residuals(dataset, points, frames))
+    residual = np.abs(plane_residuals(points, frames))
     rng = np.random.default_rng(0)
     rows = [
         {"sigma": s, "rho": r, **dict(zip(("before", "after"), simulated(
