@@ -124,7 +124,8 @@ def starter_config(
         config_path: where the config will be written.
         real: real frames trained on beside the renders (weight 0.5 each), or None.
         val: frames validated on while training, or None (no validation).
-        names: class names in object-id order, or None for ``obj_000001``-style names.
+        names: class names in object-id order, or None for the names synth recorded
+            (a single mesh file's name) or else ``obj_000001``-style names.
         backbone: one of ``BACKBONES``.
         size: (H, W) network input, or None for ``input_size`` of the renders.
 
@@ -146,7 +147,7 @@ def starter_config(
         "#   bislim6d export runs/train/NAME/last.pt --int8 --calib REAL_IMAGES/",
         f"name: {json.dumps(config_path.stem)}",
         *_network_lines(backbone, size or input_size(*_image_size(renders))),
-        f"class_names: {json.dumps(names or [f'obj_{o:06d}' for o in obj_ids])}",
+        f"class_names: {json.dumps(names or _mesh_names(renders, obj_ids))}",
         f"obj_ids: {json.dumps(obj_ids)}",
         *_data_lines(renders, config_path.parent, real, val),
         "augment: {rotation_deg: 15, tilt_deg: 8, scale: [0.75, 1.35], shift: 0.15}",
@@ -165,6 +166,16 @@ def _object_ids(renders: Path) -> list[int]:
             "BOP dataset with its models/ folder)"
         )
     return sorted(read_models_info(renders / "models"))
+
+
+def _mesh_names(renders: Path, obj_ids: list[int]) -> list[str]:
+    """Class names from models_info.json: the ``name`` synth records for a single mesh
+    file, else ``obj_000001``-style."""
+    info = read_json(renders / "models" / "models_info.json")
+    named = [info.get(str(o), {}).get("name") for o in obj_ids]
+    if all(isinstance(n, str) and n for n in named) and len(set(named)) == len(named):
+        return named
+    return [f"obj_{o:06d}" for o in obj_ids]
 
 
 def _network_lines(backbone: str, size: tuple[int, int]) -> list[str]:

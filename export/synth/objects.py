@@ -133,7 +133,9 @@ def load_models_dir(models_dir: Path, obj_ids: list[int] | None = None) -> list[
 def load_objects(
     source: Path, unit: str = "mm", obj_ids: list[int] | None = None
 ) -> list[SynthObject]:
-    """Objects from a BOP models folder (always mm) or one PLY mesh (obj_id 1, in ``unit``)."""
+    """Objects from a BOP models folder (always mm) or one PLY mesh (obj_id 1, in ``unit``;
+    its models_info entry also holds the file's name, ``name``, which ``new-config`` takes
+    as the class name)."""
     source = Path(source)
     if source.is_dir():
         return load_models_dir(source, obj_ids)
@@ -141,7 +143,8 @@ def load_objects(
         raise DatasetError(f"{source}: expected a BOP models folder or a .ply mesh")
     if obj_ids not in (None, [1]):
         raise DatasetError(f"{source}: a single mesh is object 1; --objects {obj_ids} selects none")
-    return [_make_object(1, _complete(read_ply(source), UNITS_MM[unit]), None)]
+    mesh = _complete(read_ply(source), UNITS_MM[unit])
+    return [_make_object(1, mesh, {**models_info_entry(mesh), "name": source.stem})]
 
 
 def find_meshes(folder: Path) -> list[Path]:

@@ -63,6 +63,19 @@ def test_the_config_names_the_objects_data_and_recipe_and_loads(renders, tmp_pat
     assert Path(cfg.data.occluders) == tmp_path / "data" / "photos"
 
 
+def test_class_names_default_to_the_mesh_names_synth_recorded(renders, tmp_path):
+    info_path = renders / "models" / "models_info.json"
+    info = json.loads(info_path.read_text())
+    config = tmp_path / "a.yaml"
+    assert run_main("new-config", renders, config)[0] == 0
+    assert load_config(config).class_names == [f"obj_{int(k):06d}" for k in sorted(info, key=int)]
+    for key in info:
+        info[key]["name"] = f"thing{key}"
+    info_path.write_text(json.dumps(info))
+    assert run_main("new-config", renders, config, "--force")[0] == 0
+    assert load_config(config).class_names == [f"thing{k}" for k in sorted(info, key=int)]
+
+
 def test_the_written_config_trains(renders, tmp_path):
     config = tmp_path / "small.yaml"
     code, _, err = run_main(

@@ -51,6 +51,8 @@ def test_single_mesh_units_and_missing_colours(tmp_path: Path) -> None:
     assert np.ptp(obj.mesh.vertices, axis=0) == pytest.approx([1.0, 1.0, 1.0])  # 0.1 cm = 1 mm
     assert obj.mesh.colors is not None and obj.mesh.normals is not None
     assert obj.radius == pytest.approx(np.sqrt(3) / 2, rel=1e-6)
+    assert obj.info["name"] == "box"  # the file's name, new-config's class name
+    assert obj.info["diameter"] == pytest.approx(np.sqrt(3), rel=1e-6)
 
 
 def test_models_folder_selection_errors(tmp_path: Path) -> None:
