@@ -284,8 +284,6 @@ def new_config(renders, config_path, real, real_split_file, val, val_split_file,
                backbone, size, force) -> None:  # fmt: skip
     """Write a starter training config for the objects rendered in RENDERS (a bislim6d
     synth output) to OUT.yaml, checked by loading it as `bislim6d train` does."""
-    from .config import load_config
-
     for flag, given, needs in (("--real-split-file", real_split_file, real),
                                ("--val-split-file", val_split_file, val)):  # fmt: skip
         if given is not None and needs is None:
@@ -298,16 +296,18 @@ def new_config(renders, config_path, real, real_split_file, val, val_split_file,
             RealFrames(val, val_split_file) if val else None,
             names, backbone, size,
         )  # fmt: skip
-        _check_loads(text, config_path, load_config)
+        _check_loads(text, config_path)
     except (ValueError, OSError, Bislim6dError) as exc:
         raise CommandError(str(exc)) from None
     write_text_atomic(config_path, text)
     click.echo(f"Wrote {config_path}; train it with: bislim6d train {config_path}")
 
 
-def _check_loads(text: str, config_path: Path, load_config) -> None:
+def _check_loads(text: str, config_path: Path) -> None:
     """Load ``text`` from a scratch file beside ``config_path`` (its relative paths
     resolve the same), raising what ``train`` would."""
+    from .config import load_config  # imports torch: only when the command runs
+
     probe = config_path.with_name(f".{config_path.name}.check.yaml")
     try:
         probe.write_text(text, encoding="utf-8")

@@ -417,9 +417,11 @@ class _Region:
             seen + size * np.broadcast_to(outside, keep.shape)[keep], minlength=2 * size
         )
         fg, bg = counts[:size], counts[size:]
-        if fg.sum() < 20 or bg.sum() < 20:
+        fg_count, bg_count = fg.sum(), bg.sum()
+        if fg_count < 20 or bg_count < 20:
             return None
-        probability_map = _foreground_table(fg, bg, seen, settings.histogram_prior)[bins]
+        table = _foreground_table(fg, bg, fg_count, bg_count, seen, settings.histogram_prior)
+        probability_map = table[bins]
         probability_map[ignored] = 0.5
         return cls(crop, probability_map)
 
@@ -438,15 +440,22 @@ class _Region:
         ).astype(np.float64)  # fmt: skip
 
 
-def _foreground_table(fg: np.ndarray, bg: np.ndarray, seen: np.ndarray, prior: float) -> np.ndarray:
-    """(B,) float32 P(foreground | colour bin) from the two histograms' counts (B,), with
-    ``prior`` added to every bin of both. Only the bins ``seen`` (S,) by either histogram
-    (repeats allowed) are worked out; every other bin holds the value of a bin neither saw.
-    (Per bin, not per crop pixel: the samples are a few thousand, a crop holds about as
-    many pixels as there are bins.)"""
+def _foreground_table(
+    fg: np.ndarray,
+    bg: np.ndarray,
+    fg_count: np.integer,
+    bg_count: np.integer,
+    seen: np.ndarray,
+    prior: float,
+) -> np.ndarray:
+    """(B,) float32 P(foreground | colour bin) from the two histograms' counts (B,), whose
+    sums are ``fg_count`` and ``bg_count``, with ``prior`` added to every bin of both.
+    Only the bins ``seen`` (S,) by either histogram (repeats allowed) are worked out;
+    every other bin holds the value of a bin neither saw. (Per bin, not per crop pixel:
+    the samples are a few thousand, a crop holds about as many pixels as there are bins.)"""
     prior = np.float32(prior)
-    fg_total = np.float32(fg.sum() + prior * len(fg))
-    bg_total = np.float32(bg.sum() + prior * len(bg))
+    fg_total = np.float32(fg_count + prior * len(fg))
+    bg_total = np.float32(bg_count + prior * len(bg))
 
     def share(fg_counts: np.ndarray, bg_counts: np.ndarray) -> np.ndarray:
         fg_share = (fg_counts.astype(np.float32) + prior) / fg_total
