@@ -19,6 +19,7 @@ Usage: python benchmarks/support_plane.py [--lmo DIR] [--split-file F] [--sigma 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -130,8 +131,9 @@ def main() -> None:
     parser.add_argument("--name", default="support_plane")
     add_results_option(parser)
     args = parser.parse_args()
-    args.split_file = args.split_file or args.lmo / "splits" / "train_blocks.txt"
-    dataset = BopDataset(args.lmo, "test", args.split_file)
+    command = " ".join(["python benchmarks/support_plane.py", *sys.argv[1:]])
+    split_file = args.split_file or args.lmo / "splits" / "train_blocks.txt"
+    dataset = BopDataset(args.lmo, "test", split_file)
     points, frames = _object_points(dataset), _frames(dataset, args.frames)
     residual = np.abs(plane_residuals(points, frames))
     rng = np.random.default_rng(0)
@@ -144,8 +146,8 @@ def main() -> None:
     lines = [
         "# A shared support plane against depth scatter (simulation)",
         "",
-        f"`python benchmarks/support_plane.py --split-file {args.split_file.name} --draws "
-        f"{args.draws}`: {len(frames)} frames, {len(residual)} objects (ground truth).",
+        f"`{command}`: {len(frames)} frames of {split_file.name} with 3 or more objects, "
+        f"{len(residual)} objects (ground truth), {args.draws} draws of each scatter.",
         "",
         f"Lowest mesh point off the frame's fitted plane: median {stats['median']:.1f} mm, "
         f"90th percentile {stats['p90']:.1f} mm, largest {residual.max():.1f} mm.",

@@ -124,7 +124,7 @@ class RegionSettings:
     def with_steps(self, steps: int) -> RegionSettings:
         """These settings with ``steps`` Gauss-Newton steps: the first ``steps`` scales
         (the last one repeated beyond them) and the histogram retakes before them. Fewer
-        steps cost less (0.5-0.65 ms per object per step on a 2-core AVX2 EPYC) and
+        steps cost less (0.27-0.36 ms per object per step on a 2-core AVX2 EPYC) and
         recover less (benchmarks/results/region_refine.md, "Fewer steps")."""
         steps = checks.count("steps", steps)
         scales = self.scales[:steps] + self.scales[-1:] * max(0, steps - len(self.scales))

@@ -52,7 +52,7 @@ REFINE_OPTION = click.option(
 REFINE_STEPS_OPTION = click.option(
     "--refine-steps", type=click.IntRange(1), default=None, metavar="N",
     help="Steps of --refine region (and --track's detection frames): fewer are faster, "
-    "less accurate (about 0.5-0.65 ms per object per step) [default: 5].",
+    "less accurate (about 0.3 ms per object per step on an AVX2 EPYC) [default: 5].",
 )  # fmt: skip
 MAX_PER_CLASS_OPTION = click.option(
     "--max-per-class", type=click.IntRange(0), default=None, metavar="N",
