@@ -63,7 +63,7 @@ def main() -> None:
     for model in models:
         for backend, precision in engines:
             estimator = PoseEstimator(
-                model, K, threads=args.threads, backend=backend, precision=precision
+                model, K, threads=args.threads, backend=backend, precision=precision, refine="none"
             )
             estimators.setdefault((model.stem, engine_label(estimator)), estimator)
     total = {pair: [] for pair in estimators}

@@ -102,7 +102,7 @@ def main() -> None:
     split_file = args.split_file or args.lmo / "splits" / "train_blocks.txt"
     dataset = BopDataset(args.lmo, "test", split_file)
     targets = read_targets(args.lmo / "test_targets_bop19.json")
-    estimator = PoseEstimator(args.model, conf=args.conf, threads=args.threads)
+    estimator = PoseEstimator(args.model, conf=args.conf, threads=args.threads, refine="none")
     frames = frames_to_evaluate(dataset, targets)[: args.frames]
     rows = [
         row

@@ -71,7 +71,7 @@ def export_variant(
 def timed_activations(args: argparse.Namespace, work: Path) -> list[dict]:
     """One row per activation: median fp32 and INT8 network ms on one real frame."""
     calibration = calibration_folder(work, "train_blocks.txt")
-    shipped = PoseEstimator(SHIPPED, camera=np.eye(3))
+    shipped = PoseEstimator(SHIPPED, camera=np.eye(3), refine="none")
     options = session_options(args.threads)
     sessions = {}
     for activation in ACTIVATIONS:

@@ -40,7 +40,9 @@ from bislim6d.runtime.estimator import PoseEstimator
 def scores(model: Path, sets: list, args: argparse.Namespace) -> dict[str, dict[str, float]]:
     """Mean rates (%) of ``model`` on each selection set, by set name."""
     options = {"pose": args.pose} if args.pose else {}
-    estimator = PoseEstimator(model, threads=args.threads, max_per_class=1, **options)
+    estimator = PoseEstimator(
+        model, threads=args.threads, max_per_class=1, refine="none", **options
+    )
     result = {}
     for name, dataset, targets in sets:
         report = evaluated(estimator, dataset, targets)

@@ -62,7 +62,7 @@ def unfused_session(path: Path, threads: int) -> ort.InferenceSession:
 
 def estimators(path: Path, args: argparse.Namespace) -> dict[str, PoseEstimator]:
     """The fused and the exact estimator of an INT8 file (at most 1 detection per class)."""
-    options = {"threads": args.threads, "conf": args.conf, "max_per_class": 1}
+    options = {"threads": args.threads, "conf": args.conf, "max_per_class": 1, "refine": "none"}
     fused, exact = PoseEstimator(path, **options), PoseEstimator(path, **options)
     exact.session = unfused_session(path, args.threads)
     return {"fused": fused, "exact": exact}

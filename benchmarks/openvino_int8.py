@@ -101,7 +101,9 @@ def measured_cases(args: argparse.Namespace, work: Path) -> list[dict]:
     rows = []
     for name, (path, backend, precision) in cases.items():
         row = {"case": name, "network_ms": medians[name]}
-        row |= score_val_blocks(path, args.threads, backend=backend, precision=precision)
+        row |= score_val_blocks(
+            path, args.threads, backend=backend, precision=precision, refine="none"
+        )
         rows.append(row)
         print(row, flush=True)
     return rows

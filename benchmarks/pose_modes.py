@@ -41,7 +41,7 @@ def timing_images() -> list:
 
 def timing(model: Path, pose: str, threads: int, runs: int) -> float:
     """Median end-to-end ms per 640 x 480 frame."""
-    estimator = PoseEstimator(model, threads=threads, max_per_class=1, pose=pose)
+    estimator = PoseEstimator(model, threads=threads, max_per_class=1, pose=pose, refine="none")
     result = benchmark_estimator(estimator, timing_images(), warmup=10, runs=runs)
     return result.stages["total"]["median"]
 
@@ -78,7 +78,7 @@ def main() -> None:
         modes = POSE_MODES if spec.direct_pose else ("pnp",)
         for pose in modes:
             row = {"model": model_key(model), "pose": pose}
-            row |= score_val_blocks(model, args.threads, pose=pose)
+            row |= score_val_blocks(model, args.threads, pose=pose, refine="none")
             row["ms"] = timing(model, pose, args.threads, args.runs)
             rows.append(row)
             print(row, flush=True)

@@ -63,7 +63,7 @@ def cost(model: Path, threads: int, runs: int, settings: RegionSettings) -> dict
     with refinement, on the timing frames (10 warm-up passes)."""
     images = timing_images()
     result = {}
-    for refine in (None, "region"):
+    for refine in ("none", "region"):
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
         with_settings(estimator, settings)
         totals, per_object = [], []
@@ -73,10 +73,10 @@ def cost(model: Path, threads: int, runs: int, settings: RegionSettings) -> dict
                 continue
             timings = estimator.last_timings
             totals.append(sum(timings.values()))
-            if refine:
+            if refine == "region":
                 per_object.append(timings["refine"] / max(sum(d.pose_ok for d in detections), 1))
-        result["ms_refined" if refine else "ms_plain"] = float(np.median(totals))
-        if refine:
+        result["ms_refined" if refine == "region" else "ms_plain"] = float(np.median(totals))
+        if refine == "region":
             result["refine_ms_per_object"] = float(np.median(per_object))
     return result
 
@@ -100,7 +100,7 @@ def sequence_scores(
     dataset = BopDataset(root)
     rows = []
     for mode in modes:
-        refine = None if mode == "detect" else "region"
+        refine = "none" if mode == "detect" else "region"
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
         with_settings(estimator, settings)
         trackers: dict[int, Tracker] = {}
@@ -175,10 +175,10 @@ def val_blocks_rows(
     """The model's val_blocks rows (``key`` and its scores) without and with refinement,
     the second with its ``cost``."""
     rows = []
-    for refine in (None, "region"):
+    for refine in ("none", "region"):
         estimator = PoseEstimator(model, threads=threads, max_per_class=1, refine=refine)
         scores = val_blocks_scores(with_settings(estimator, settings))
-        rows.append(key | {"refine": refine or "none"} | scores)
+        rows.append(key | {"refine": refine} | scores)
         print(rows[-1], flush=True)
     rows[-1] |= cost(model, threads, runs, settings)
     return rows

@@ -85,7 +85,7 @@ def pipeline_images(folder: Path | None, count: int = 8) -> tuple[list[np.ndarra
 
 def time_row(model: BenchModel, path: Path, threads: int, images, budget: float, peak: float):
     """Pipeline timings of one model file; as many runs as fit ``budget`` seconds (10-300)."""
-    estimator = PoseEstimator(path, camera=camera_matrix(), threads=threads)
+    estimator = PoseEstimator(path, camera=camera_matrix(), threads=threads, refine="none")
     start = time.perf_counter()
     for image in images[:3]:
         estimator(image)

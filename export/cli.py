@@ -448,22 +448,33 @@ class ThresholdType(Probability):
     "[default: MODEL's stays].",
 )  # fmt: skip
 @click.option(
+    "--refine", type=click.Choice(["none", "lm", "region"]), default=None,
+    help="Also store the pose refinement MODEL runs with (region needs MODEL.contours.npz "
+    "beside it wherever it runs: bislim6d contours); none removes it [default: MODEL's "
+    "stays].",
+)  # fmt: skip
+@click.option(
     "--out",
     type=click.Path(dir_okay=False, path_type=Path),
     help="Write the model here instead of replacing MODEL.",
 )
 @click.option("--force", is_flag=True, help="Overwrite an existing --out file.")
 def threshold(
-    model: Path, conf: float | None, max_per_class: int | None, out: Path | None, force: bool
+    model: Path,
+    conf: float | None,
+    max_per_class: int | None,
+    refine: str | None,
+    out: Path | None,
+    force: bool,
 ) -> None:
     """Set the score threshold MODEL runs at when --conf is not given.
 
     CONF is stored in MODEL's metadata (conf_threshold, docs/model_format.md); predict,
     eval, benchmark and PoseEstimator use it unless told otherwise; 'none' removes it
     (0.25 again). Choose it on scenes like the ones the model will see, e.g. with
-    benchmarks/false_detections.py. --max-per-class is stored the same way
-    (max_per_class) and used when --max-per-class is not given to those. MODEL is
-    replaced atomically unless --out is given.
+    benchmarks/false_detections.py. --max-per-class and --refine are stored the same way
+    (max_per_class, refine) and used when --max-per-class or --refine is not given to
+    those. MODEL is replaced atomically unless --out is given.
     """
     from .onnx_export import set_run_defaults
 
@@ -473,6 +484,8 @@ def threshold(
     changes = {"conf_threshold": conf}
     if max_per_class is not None:
         changes["max_per_class"] = max_per_class or None
+    if refine is not None:
+        changes["refine"] = None if refine == "none" else refine
     try:
         spec = set_run_defaults(model, target, **changes)
     except INPUT_ERRORS as exc:
@@ -481,7 +494,7 @@ def threshold(
     click.echo(
         f"{target}: conf_threshold {spec.default_conf:g}"
         + (" (default)" if conf is None else "")
-        + f", {limit} per class"
+        + f", {limit} per class, refine {spec.refine or 'none'}"
     )
 
 

@@ -126,7 +126,8 @@ def write_onnx(proto: onnx.ModelProto, spec: ModelSpec, path: Path) -> None:
 
 def set_run_defaults(model: Path, out: Path, **fields: object) -> ModelSpec:
     """Write ``model`` to ``out`` (which may be ``model``) with the metadata ``fields``
-    (``conf_threshold``, ``max_per_class``: the defaults it runs at; None removes one)
+    (``conf_threshold``, ``max_per_class``, ``refine``: the defaults it runs at; None
+    removes one)
     replaced; its graph and other metadata unchanged. Returns the spec.
 
     Raises:

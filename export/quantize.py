@@ -118,7 +118,7 @@ def calibration_inputs(
 ) -> tuple[ModelSpec, Iterator[np.ndarray]]:
     """The model's spec, and its inputs (1, 3, H, W) float32 for the images at ``paths``,
     preprocessed exactly as the runtime does (made one at a time, as they are taken)."""
-    estimator = PoseEstimator(fp32_path, camera=np.eye(3))
+    estimator = PoseEstimator(fp32_path, camera=np.eye(3), refine="none")
     return estimator.spec, (estimator.preprocess(read_image(p))[0] for p in paths)
 
 

@@ -90,7 +90,8 @@ class BenchmarkResult:
         if "refine_ms_per_object" in self.settings:
             frames = "followed frames" if self.settings.get("mode") == "tracking" else "frames"
             lines.append(
-                f"refine: {self.settings['refine_ms_per_object']:.2f} ms per object (median over "
+                f"refine ({self.settings['refine']}): {self.settings['refine_ms_per_object']:.2f} "
+                "ms per object (median over "
                 f"the {frames}, {self.settings['refined_per_frame']:.1f} objects per frame)"
             )
         if self.settings.get("mode") == "tracking":

@@ -61,6 +61,8 @@ DIRECT_POSE_CHANNELS = {DIRECT_POSE: NUM_DIRECT_CHANNELS}
 DEFAULT_CONF = 0.25  # class-specific score threshold
 DEFAULT_IOU = 0.45  # NMS IoU threshold on keypoint boxes
 DEFAULT_MAX_DETECTIONS = 100  # per image
+#: Refinements a model may recommend in its metadata (``refine``; see ``estimator``).
+STORED_REFINEMENTS = ("lm", "region")
 
 MAX_INPUT_SIDE = 16384  # px; larger inputs (and anchors) are refused
 MAX_MODEL_MM = 1e6  # largest |keypoints_3d| and diameter accepted (1 km)
@@ -97,6 +99,9 @@ class ModelSpec:
         max_per_class: the most instances of one object an image of the model's dataset
             holds (1 for LM-O), the default limit on detections per class; None for no
             limit.
+        refine: the pose refinement the model recommends (one of
+            ``STORED_REFINEMENTS``; ``region`` needs the contour sidecar beside the
+            model), used when none is asked for; None for no refinement.
     """
 
     class_names: list[str]
@@ -114,6 +119,7 @@ class ModelSpec:
     direct_pose: str | None = None
     conf_threshold: float | None = None
     max_per_class: int | None = None
+    refine: str | None = None
 
     @property
     def num_classes(self) -> int:
@@ -160,7 +166,7 @@ class ModelSpec:
         values["bislim6d_format"] = self.format_version
         if self.direct_pose is None:
             del values["direct_pose"]  # a keypoints-only model stays a format-1 file
-        for optional in ("conf_threshold", "max_per_class"):
+        for optional in ("conf_threshold", "max_per_class", "refine"):
             if values[optional] is None:
                 del values[optional]
         return {k: json.dumps(v) for k, v in values.items()}
@@ -208,6 +214,8 @@ class ModelSpec:
             _is_int(self.max_per_class) and self.max_per_class >= 1
         ):
             problems.append(f"max_per_class must be an integer >= 1, got {self.max_per_class!r}")
+        if self.refine is not None and self.refine not in STORED_REFINEMENTS:
+            problems.append(f"refine {self.refine!r} is not one of {list(STORED_REFINEMENTS)}")
         if self.camera_matrix is not None:
             problem = camera_problem(np.asarray(self.camera_matrix, np.float64))
             if problem is not None:

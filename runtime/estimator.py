@@ -23,8 +23,9 @@ from .pnp import PnPSolver
 from .postprocess import PostProcessor, Timings
 from .region import RegionRefiner, RegionSettings
 
-#: Pose refinements: None (none), "lm" (keypoint Levenberg-Marquardt), "region" (contour).
-REFINE_MODES = (None, "lm", "region")
+#: Pose refinements: "none", "lm" (keypoint Levenberg-Marquardt), "region" (contour); None
+#: asks for the model's (``ModelSpec.refine``, else "none").
+REFINE_MODES = (None, "none", "lm", "region")
 #: Test-time augmentation: (dx, dy) input px by which each pass shifts the image in its
 #: letterbox. Half a cell of the finest (stride 8) grid along the diagonal, both ways, so
 #: every grid level sees the object at other sub-cell positions.
@@ -45,10 +46,11 @@ class PoseEstimator:
         threads: inference threads (1..``model.MAX_THREADS``), default
             ``os.cpu_count()``.
         pnp: PnP method, one of ``pnp.PNP_METHODS``.
-        refine: None, or how each pose is refined: ``"lm"`` (``solvePnPRefineLM`` on the
-            keypoints) or ``"region"`` (aligning the object's contour with the image,
+        refine: how each pose is refined: ``"none"``, ``"lm"`` (``solvePnPRefineLM`` on
+            the keypoints) or ``"region"`` (aligning the object's contour with the image,
             ``region.py``; needs the contour sidecar beside the model, see
-            ``contours.contour_sidecar_path``).
+            ``contours.contour_sidecar_path``); None (default) for the model's
+            ``refine``, else none.
         max_detections: at most this many detections per image (>= 1).
         tta: test-time augmentation: run the network on the image shifted by each of
             ``TTA_SHIFTS`` and fuse all passes' candidates in one NMS (about
@@ -98,17 +100,24 @@ class PoseEstimator:
         refine_steps: int | None = None,
     ) -> None:
         if refine not in REFINE_MODES:
-            raise OptionError(f"unknown refinement {refine!r}; choose from {REFINE_MODES}")
-        if refine_steps is not None and refine != "region":
+            raise OptionError(f"unknown refinement {refine!r}; choose from {REFINE_MODES[1:]}")
+        if refine_steps is not None and refine not in (None, "region"):
             raise OptionError(f'refine_steps applies to refine="region", not {refine!r}')
         settings = None if refine_steps is None else RegionSettings().with_steps(refine_steps)
-        solver = PnPSolver(pnp, refine == "lm")
-        self.refine = refine
         self.shifts = TTA_SHIFTS if checks.flag("tta", tta) else NO_SHIFT
         cv2.setNumThreads(1)
         self.model_path = Path(model_path)
         self.backend = backend
         self.session, self.spec = load_model(model_path, threads, backend, precision)
+        #: the refinement this estimator runs: "none", "lm" or "region"
+        self.refine = refine or self.spec.refine or "none"
+        if refine_steps is not None and self.refine != "region":
+            raise OptionError(
+                f"refine_steps (--refine-steps) sets the steps of region refinement; the "
+                f"metadata of {model_path} asks for {self.refine!r}: ask for region too "
+                '(refine="region", --refine region)'
+            )
+        solver = PnPSolver(pnp, self.refine == "lm")
         if isinstance(camera, (str, Path)):
             self.camera = load_camera(camera)
         elif camera is not None:
@@ -118,14 +127,25 @@ class PoseEstimator:
         self.postprocessor = PostProcessor(
             self.spec, conf, iou, solver, max_detections, max_per_class, pose
         )
-        self.region_refiner = self._region_refiner(settings) if refine == "region" else None
+        self.region_refiner = (
+            self._region_refiner(settings, refine is None) if self.refine == "region" else None
+        )
         self._local = threading.local()
 
-    def _region_refiner(self, settings: RegionSettings | None) -> RegionRefiner:
-        """The refiner over the model's contour sidecar (ModelFormatError without one),
-        with ``settings`` (None: the defaults)."""
+    def _region_refiner(self, settings: RegionSettings | None, models_own: bool) -> RegionRefiner:
+        """The refiner over the model's contour sidecar, with ``settings`` (None: the
+        defaults); ModelFormatError without a sidecar, saying how to run without one when
+        the refinement is the model's own (``models_own``)."""
         sidecar = contour_sidecar_path(self.model_path)
-        models = load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters)
+        try:
+            models = load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters)
+        except ModelFormatError as exc:
+            if not models_own:
+                raise
+            raise ModelFormatError(
+                f"{exc} (the model's metadata asks for region refinement; pass refine "
+                '"none" / --refine none to run without it)'
+            ) from None
         control_points = dict(zip(self.spec.obj_ids, self.spec.keypoints_3d, strict=True))
         return RegionRefiner(models, settings, control_points)
 

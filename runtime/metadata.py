@@ -139,6 +139,7 @@ _PARSERS: dict[str, Callable[[object], object]] = {
     "direct_pose": lambda v: None if v is None else _text(v),
     "conf_threshold": _conf_threshold,
     "max_per_class": _max_per_class,
+    "refine": lambda v: None if v is None else _text(v),
 }
 FIELDS = tuple(_PARSERS)  # in a fixed order, so the first bad field reported is always the same
 

@@ -96,7 +96,7 @@ def benchmark(model, source, runs, warmup, threads, pnp_method, tta, max_per_cla
     times the others). With --postprocess-only, MODEL is
     optional: without it a generated 10-class model of --size x --size input is used.
     """
-    if postprocess_only and (refine is not None or track):
+    if postprocess_only and (refine not in (None, "none") or track):
         flag = "--track" if track else "--refine"
         raise click.UsageError(f"{flag} times the whole pipeline: leave out --postprocess-only")
     if track and (gflops is not None or peak):

@@ -22,8 +22,8 @@ from .options import (
     MODEL_ARGUMENT,
     model_options,
     refinement,
+    settings_note,
     split_options,
-    threshold_note,
     timing_summary,
     track_options,
 )
@@ -95,7 +95,7 @@ def evaluate(model, bop_dir, split, split_file, targets, json_path, track, detec
     click.echo(report.table(), err=to_stdout)
     click.echo(
         f"{count(len(frames), 'image')}, {count(report.pooled.instances, 'instance')} "
-        f"({threshold_note(estimator, conf, max_per_class)}); {timing_summary(timings)}",
+        f"({settings_note(estimator, conf, max_per_class, refine)}); {timing_summary(timings)}",
         err=to_stdout,
     )
     if to_stdout:

@@ -17,8 +17,8 @@ from .options import MODEL_ARGUMENT
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
 def info(model, as_json) -> None:
     """Describe MODEL: classes, input, strides, format and direct pose channels, the score
-    threshold used without --conf, camera, training, size, opset, and its contour file for
-    --refine region (checked)."""
+    threshold, detection limit and refinement used when none is given, camera, training,
+    size, opset, and its contour file for --refine region (checked)."""
     session, spec = load_model(model, threads=1)
     description = {
         "file": str(model),
@@ -34,6 +34,7 @@ def info(model, as_json) -> None:
         "direct_pose": spec.direct_pose,
         "conf_threshold": spec.default_conf,
         "max_per_class": spec.max_per_class,
+        "refine": spec.refine or "none",
         "classes": [
             {"name": n, "obj_id": o, "diameter_mm": round(float(d), 3), "symmetric": s}
             for n, o, d, s in zip(

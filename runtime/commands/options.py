@@ -44,10 +44,11 @@ PRECISION_OPTION = click.option(
     "CPUs with bf16 units, AMX or AVX512-BF16; f32 on others); onnxruntime ignores it.",
 )  # fmt: skip
 REFINE_OPTION = click.option(
-    "--refine", type=click.Choice(["lm", "region"]), default=None,
+    "--refine", type=click.Choice(["none", "lm", "region"]), default=None,
     help="Refine each pose: lm (Levenberg-Marquardt on the keypoints, solvePnPRefineLM) or "
     "region (align the object's contour with the image; needs MODEL.contours.npz beside "
-    "the model, made by `bislim6d contours`) [default: no refinement].",
+    "the model, made by `bislim6d contours`); none for the network's poses alone, the "
+    "fastest [default: the model's refine (bislim6d info), else none].",
 )  # fmt: skip
 REFINE_STEPS_OPTION = click.option(
     "--refine-steps", type=click.IntRange(1), default=None, metavar="N",
@@ -116,23 +117,28 @@ def track_options(command: Callable) -> Callable:
 
 
 def refinement(track: bool, refine: str | None, steps: int | None) -> tuple[str | None, int | None]:
-    """The estimator's refinement and its steps: --refine's, or "region" with --track
-    (which refuses --refine lm); --refine-steps, which only a region refinement takes."""
+    """The estimator's refinement and its steps: --refine's (None: the model's), or
+    "region" with --track (which refuses another --refine); --refine-steps, which only a
+    region refinement takes (the estimator checks a model's own)."""
     if track:
-        if refine == "lm":
-            raise click.UsageError("--track follows objects by --refine region, not lm")
+        if refine not in (None, "region"):
+            raise click.UsageError(f"--track follows objects by --refine region, not {refine}")
         refine = "region"
-    if steps is not None and refine != "region":
+    if steps is not None and refine not in (None, "region"):
         raise click.UsageError("--refine-steps sets the steps of --refine region or --track")
     return refine, steps
 
 
-def threshold_note(
-    estimator: PoseEstimator, given: float | None, given_per_class: int | None = None
+def settings_note(
+    estimator: PoseEstimator,
+    given: float | None,
+    given_per_class: int | None = None,
+    given_refine: str | None = None,
 ) -> str:
     """``conf 0.45, the model's`` (or ``default``, or nothing more when ``--conf`` was
-    given), then ``; at most 1 per class`` (and ``, the model's`` when the limit came from
-    the model) where one applied: the detection settings a run used, for its summary line."""
+    given), then ``; at most 1 per class`` and ``; refine region`` where they applied (each
+    with ``, the model's`` when it came from the model): the detection settings a run
+    used, for its summary line."""
     note = f"conf {estimator.postprocessor.conf:g}"
     if given is None:
         note += ", default" if estimator.spec.conf_threshold is None else ", the model's"
@@ -140,6 +146,9 @@ def threshold_note(
     if limit is not None:
         note += f"; at most {limit} per class"
         note += ", the model's" if given_per_class is None else ""
+    if estimator.refine != "none":
+        note += f"; refine {estimator.refine}"
+        note += ", the model's" if given_refine is None else ""
     return note
 
 

@@ -36,7 +36,7 @@ from .options import (
     MODEL_ARGUMENT,
     model_options,
     refinement,
-    threshold_note,
+    settings_note,
     timing_summary,
     track_options,
 )
@@ -105,7 +105,7 @@ def predict(model, source, camera, recursive, out, exist_ok, save_images, verbos
         poses = Tracker(estimator, detect_every) if track else estimator
         run = _Run(poses, cameras, outputs, verbose)
         run.loop(inputs, stop)
-        run.report(folder, inputs.skipped, threshold_note(estimator, conf, max_per_class))
+        run.report(folder, inputs.skipped, settings_note(estimator, conf, max_per_class, refine))
     if run.failures:
         raise SystemExit(1)
 
@@ -208,7 +208,7 @@ class _Run:
         self.detections += len(detections)
 
     def report(self, folder: Path, skipped: list[str], threshold: str) -> None:
-        """The summary line (``threshold``: ``threshold_note``), where the results are, and
+        """The summary line (``threshold``: ``settings_note``), where the results are, and
         the skipped and failed inputs."""
         click.echo(
             f"{count(len(self.timings), 'image')}, {count(self.detections, 'detection')}, "

@@ -162,7 +162,7 @@ def test_depth_fusion_reproduces_the_runtime_depth_and_scores_the_variants(tmp_p
     finally:
         sys.path.remove(str(SCRIPTS))
     model = SCRIPTS.parent / "models" / "bislim6d_lmo_lite0_dev100.onnx"
-    estimator = PoseEstimator(model, threads=1, max_per_class=1, pose="fused")
+    estimator = PoseEstimator(model, threads=1, max_per_class=1, pose="fused", refine="none")
     frame = BopDataset(lmo_dir, "test", lmo_dir / "splits" / "train_blocks.txt").frames[0]
     targets = read_targets(lmo_dir / "test_targets_bop19.json")
     ratios = frame_ratios(frame, estimator, targets, low_conf=0.1)
@@ -366,7 +366,7 @@ def test_pose_modes_scores_each_mode_as_eval_does(tmp_path, lmo_dir):
         [*CLI, "eval", str(model), str(lmo_dir), "--split", "test",
          "--split-file", str(lmo_dir / "splits" / "val_blocks.txt"),
          "--targets", str(lmo_dir / "test_targets_bop19.json"), "--max-per-class", "1",
-         "--threads", "1", "--pose", "direct", "--json", "-"],
+         "--threads", "1", "--pose", "direct", "--refine", "none", "--json", "-"],
         capture_output=True, text=True, check=True, timeout=300,
     )  # fmt: skip
     mean = json.loads(evaluated.stdout[evaluated.stdout.index("{") :])["mean"]

@@ -214,7 +214,7 @@ def test_an_exported_average_names_the_runs_it_averages(checkpoint, tmp_path) ->
     assert training["checkpoint"] == "mean.pt"
 
 
-def test_threshold_sets_and_removes_a_models_conf_threshold_and_per_class_limit(tmp_path) -> None:
+def test_threshold_sets_and_removes_a_models_run_defaults(tmp_path) -> None:
     import onnx
 
     from bislim6d.runtime.model import load_model
@@ -225,15 +225,21 @@ def test_threshold_sets_and_removes_a_models_conf_threshold_and_per_class_limit(
     model = constant_model(tmp_path / "m.onnx", spec, np.zeros((spec.num_predictors, 21)))
     graph = onnx.load(str(model)).graph
     code, out, _ = run_main("threshold", model, "0.45")
-    assert code == 0 and out == [f"{model}: conf_threshold 0.45, no limit per class"]
+    assert code == 0 and out == [f"{model}: conf_threshold 0.45, no limit per class, refine none"]
     assert load_model(model, threads=1)[1].default_conf == 0.45
     assert onnx.load(str(model)).graph == graph
     code, out, _ = run_main("threshold", model, "0.45", "--max-per-class", "1")
-    assert code == 0 and out == [f"{model}: conf_threshold 0.45, at most 1 per class"]
+    assert code == 0 and out == [f"{model}: conf_threshold 0.45, at most 1 per class, refine none"]
     assert run_main("threshold", model, "0.5")[0] == 0  # the limit stays
     assert load_model(model, threads=1)[1].max_per_class == 1
     assert run_main("threshold", model, "0.45", "--max-per-class", "0")[0] == 0
     assert load_model(model, threads=1)[1].max_per_class is None
+    code, out, _ = run_main("threshold", model, "0.45", "--refine", "region")
+    assert code == 0 and out[0].endswith("refine region")
+    assert run_main("threshold", model, "0.45")[0] == 0  # the refinement stays
+    assert load_model(model, threads=1)[1].refine == "region"
+    assert run_main("threshold", model, "0.45", "--refine", "none")[0] == 0
+    assert load_model(model, threads=1)[1].refine is None
     copy = tmp_path / "copy.onnx"
     assert run_main("threshold", model, "none", "--out", copy)[0] == 0
     assert load_model(copy, threads=1)[1].conf_threshold is None

@@ -7,11 +7,12 @@
   shipped model's training renders, so a pose-level criterion would not catch a
   regression there.)
 * On real LM-O val images (skipped without ``../shared``): mean 2D projection (5 px) and
-  ADD(-S) (0.1 d), plain, with test-time augmentation and with region refinement (the
-  contour sidecar shipped beside each model), must not regress by more than a small
-  margin below the measured figures (wider for INT8 on CPUs unlike the one that measured
-  them); region refinement must raise ADD(-S) on this CPU. The shipped model was trained on these
-  frames (its last stage on all 100 dev frames): a regression guard, not an accuracy figure.
+  ADD(-S) (0.1 d), plain (``refine="none"``), with test-time augmentation and with region
+  refinement (each model's default, its contour sidecar shipped beside it), must not
+  regress by more than a small margin below the measured figures (wider for INT8 on CPUs
+  unlike the one that measured them); region refinement must raise ADD(-S) on this CPU.
+  The shipped model was trained on these frames (its last stage on all 100 dev frames): a
+  regression guard, not an accuracy figure.
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ VAL_RATES = {  # (model, tta) -> measured rates
     ("bislim6d_lmo_lite0_dev100_int8", False): {"proj_5px": 0.876, "add_s_01d": 0.439},
     ("bislim6d_lmo_lite0_dev100_int8", True): {"proj_5px": 0.913, "add_s_01d": 0.515},
 }
-REFINED_RATES = {  # measured with refine="region" on the same frames
+REFINED_RATES = {  # measured with refine="region" (the models' default) on the same frames
     "bislim6d_lmo_lite0_dev100": {"proj_5px": 0.899, "add_s_01d": 0.728},
     "bislim6d_lmo_lite0_dev100_int8": {"proj_5px": 0.888, "add_s_01d": 0.674},
 }
@@ -113,15 +114,17 @@ def _val_rates(lmo_dir: Path, estimator: PoseEstimator) -> dict[str, float]:
 def test_accuracy_on_real_val_images_has_not_regressed(
     model: Path, tta: bool, lmo_dir: Path
 ) -> None:
-    rates = _val_rates(lmo_dir, PoseEstimator(model, tta=tta))
+    rates = _val_rates(lmo_dir, PoseEstimator(model, tta=tta, refine="none"))
     for criterion, expected in VAL_RATES[model.stem, tta].items():
         assert rates[criterion] >= expected - _margin(model, MARGIN), (criterion, rates)
 
 
 @pytest.mark.parametrize("model", MODELS, ids=lambda p: p.stem)
 def test_region_refinement_on_real_val_images(model: Path, lmo_dir: Path) -> None:
-    refined = _val_rates(lmo_dir, PoseEstimator(model, refine="region"))
+    estimator = PoseEstimator(model)
+    assert estimator.refine == "region"  # the model's metadata asks for it
+    refined = _val_rates(lmo_dir, estimator)
     for criterion, expected in REFINED_RATES[model.stem].items():
         assert refined[criterion] >= expected - _margin(model, MARGIN), (criterion, refined)
-    plain = _val_rates(lmo_dir, PoseEstimator(model))
+    plain = _val_rates(lmo_dir, PoseEstimator(model, refine="none"))
     assert refined["add_s_01d"] > plain["add_s_01d"]

@@ -108,6 +108,8 @@ def refused(values: dict[str, str]) -> str:
         ("max_per_class", "0", "max_per_class"),
         ("max_per_class", "1.5", "max_per_class"),
         ("max_per_class", "true", "max_per_class"),
+        ("refine", '"pnp"', "refine"),
+        ("refine", "1", "refine"),
     ],
 )
 def test_malformed_field_is_refused_naming_it(key, value, says):
@@ -132,7 +134,7 @@ def test_format_message_says_what_is_read():
 def test_a_keypoints_only_model_is_written_as_format_1():
     values = make_spec(2, input_size=(64, 64)).to_metadata()
     assert values["bislim6d_format"] == "1" and "direct_pose" not in values
-    assert "conf_threshold" not in values and "max_per_class" not in values  # unless chosen
+    assert not {"conf_threshold", "max_per_class", "refine"} & set(values)  # unless chosen
 
 
 def test_a_conf_threshold_is_read_back():
@@ -205,3 +207,9 @@ def test_metadata_round_trip_keeps_anchors():
     anchors = [[(10.0, 13.0)], [(30.0, 61.0)], [(116.0, 90.0)]]
     spec = make_spec(1, input_size=(64, 64), anchors=anchors)
     assert ModelSpec.from_metadata(spec.to_metadata()).anchors == anchors
+
+
+def test_a_refinement_is_read_back():
+    spec = make_spec(2, input_size=(64, 64))
+    spec.refine = "region"
+    assert ModelSpec.from_metadata(spec.to_metadata()).refine == "region"

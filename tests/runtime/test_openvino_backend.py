@@ -83,7 +83,7 @@ def test_auto_precision_is_the_one_openvino_runs(model) -> None:
 def test_both_backends_decode_the_same_detections_on_the_example_frames() -> None:
     pytest.importorskip("openvino")
     estimators = [
-        PoseEstimator(SHIPPED, threads=2, backend=backend, precision="f32")
+        PoseEstimator(SHIPPED, threads=2, backend=backend, precision="f32", refine="none")
         for backend in ("onnxruntime", "openvino")
     ]
     frames = read_scene(EXAMPLES)

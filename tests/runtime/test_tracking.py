@@ -73,9 +73,50 @@ def test_refine_steps_sets_the_region_refinement_of_the_commands(sequence):
     default = _eval(model, root / "bop", "--refine", "region")
     assert one_step != default  # the constant detection drifts: one step recovers less
     assert one_step["add_s_01d"] <= default["add_s_01d"]
-    result = CliRunner().invoke(cli, ["eval", str(model), str(root / "bop"), "--refine-steps", "2"])
-    assert result.exit_code == 2  # a usage error: the steps of a refinement not asked for
-    assert "Error: --refine-steps sets the steps of --refine region" in result.output
+    error = _error_line("eval", model, root / "bop", "--refine-steps", "2")
+    assert error.startswith("Error: refine_steps (--refine-steps) sets the steps of region")
+    assert "asks for 'none': ask for region too" in error  # a refinement not asked for
+
+
+@pytest.fixture
+def asks_for_region(sequence, tmp_path):
+    """The sequence's constant model with ``refine: region`` in its metadata, alone (no
+    sidecar yet) in its own folder."""
+    _, _, poses = sequence
+    spec = make_spec(1, input_size=(480, 640), camera=K)
+    spec.refine = "region"
+    return encoded_model(tmp_path / "asks.onnx", spec, K, SHAPE, [(0, *poses[0])])
+
+
+def test_a_model_that_asks_for_region_refinement_refines_by_default(sequence, asks_for_region):
+    root, model, _ = sequence
+    with pytest.raises(ModelFormatError, match="asks.contours.npz.*--refine none"):
+        PoseEstimator(asks_for_region)  # its sidecar is missing: one error, the way out
+    assert PoseEstimator(asks_for_region, refine="none").region_refiner is None
+    sidecar = asks_for_region.with_suffix(".contours.npz")
+    sidecar.write_bytes(model.with_suffix(".contours.npz").read_bytes())
+    assert PoseEstimator(asks_for_region).refine == "region"
+    # the constant detection drifts 8 mm a frame: refined by default, as --refine region
+    assert _eval(asks_for_region, root / "bop") == _eval(model, root / "bop", "--refine", "region")
+    assert _eval(asks_for_region, root / "bop", "--refine", "none") == _eval(model, root / "bop")
+    rgb = root / "bop" / "test" / "000001" / "rgb"
+    for run, (args, says) in enumerate([
+        ([], "(conf 0.25, default; refine region, the model's)"),
+        (["--refine-steps", "2"], "(conf 0.25, default; refine region, the model's)"),
+        (["--refine", "none"], "(conf 0.25, default); "),
+    ]):  # fmt: skip
+        out = sidecar.parent / f"out{run}"
+        command = ["predict", str(asks_for_region), str(rgb), "--out", str(out), *args]
+        result = CliRunner().invoke(cli, command)
+        assert result.exit_code == 0 and says in result.output, result.output
+    described = json.loads(CliRunner().invoke(cli, ["info", str(asks_for_region), "--json"]).output)
+    assert described["refine"] == "region"
+
+
+def test_refine_steps_without_a_region_refinement_are_refused(sequence):
+    _, model, _ = sequence  # its metadata asks for no refinement
+    with pytest.raises(OptionError, match="region refinement; the metadata of .* asks for 'none'"):
+        PoseEstimator(model, refine_steps=2)
 
 
 def test_tracking_follows_what_the_detections_lose(sequence):
