@@ -22,6 +22,11 @@ class Detection:
         box: (4,) float64 x0, y0, x1, y1 px spanned by the keypoints.
         pose_ok: whether PnP found a plausible pose.
         track_id: the object's track when tracking (``tracking.Tracker``), else None.
+        fit: after region refinement, the share in [0, 1] of the object's outline points
+            whose image contour lies within 1.5 px of them (``region.FIT_PX``): how well
+            the refined pose agrees with the image; None where it was not refined. Lines
+            over a textureless surround tell little and count as fitting, so a high fit
+            is necessary for a good pose, not proof of one.
     """
 
     class_id: int
@@ -34,10 +39,11 @@ class Detection:
     box: np.ndarray
     pose_ok: bool
     track_id: int | None = None
+    fit: float | None = None
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict (lists of floats; R row-major); ``track_id`` only
-        when tracking."""
+        when tracking, ``fit`` only where region refinement ran."""
         fields = {
             "class_id": int(self.class_id),
             "obj_id": int(self.obj_id),
@@ -51,4 +57,6 @@ class Detection:
         }
         if self.track_id is not None:
             fields["track_id"] = int(self.track_id)
+        if self.fit is not None:
+            fields["fit"] = round(float(self.fit), 4)
         return fields

@@ -170,10 +170,11 @@ class RegionRefiner:
     def refine(
         self, image: np.ndarray, K: np.ndarray, detections: list[Detection]
     ) -> tuple[list[Detection], list[float | None]]:
-        """Detections (same order) with refined R, t where they have a pose and a model,
-        and each one's fit quality in [0, 1] (None where not refined): the share of its
-        contour points whose line, at the last step, puts the image's contour within
-        ``FIT_PX`` of them (0 when the object is off the image). All objects step
+        """Detections (same order) with refined R, t and ``fit`` where they have a pose
+        and a model, and each one's fit quality in [0, 1] (None where not refined; also
+        the refined detection's ``fit``): the share of its contour points whose line, at
+        the last step, puts the image's contour within ``FIT_PX`` of them (0 when the
+        object is off the image). All objects step
         together (one array operation per step for all of them).
 
         Args:
@@ -191,8 +192,8 @@ class RegionRefiner:
         anchors = self._anchors(chosen)
         fits = self._steps(image, K, [d.obj_id for d in chosen], R, t, anchors)
         for j, i in enumerate(posed):
-            refined[i] = replace(detections[i], R=R[j], t=t[j])
             quality[i] = float(fits[j])
+            refined[i] = replace(detections[i], R=R[j], t=t[j], fit=quality[i])
         return refined, quality
 
     def _anchors(self, detections: list[Detection]) -> _Keypoints | None:

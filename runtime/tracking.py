@@ -157,7 +157,8 @@ class Tracker:
         for detection, fit in zip(detections, qualities, strict=True):
             track, track_fit = tracked.get(detection.track_id, (None, -1.0))
             if fit is not None and track_fit > fit:
-                detection = self._reprojected(replace(detection, R=track.R, t=track.t), K)
+                followed_pose = replace(detection, R=track.R, t=track.t, fit=track_fit)
+                detection = self._reprojected(followed_pose, K)
             chosen.append(detection)
         return chosen
 

@@ -87,6 +87,26 @@ def test_the_true_pose_stays_put(refiner):
     assert rotation_error_deg(refined.R, R) < 2.0
 
 
+def test_a_refined_detection_carries_its_fit(refiner):
+    """Over 4 scenes, a box refined from its true pose fits the image (median share of
+    outline points within 1.5 px of the image contour above 0.85), one posed 250 mm
+    aside, where the image shows only background, fits less (below 0.75). The fit is the
+    quality ``refine`` returns and goes into the detection's JSON."""
+    true_fits, aside_fits = [], []
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        R, t = rotation(rng), np.array([80.0, 10.0, 650.0])
+        image = _scene(rng, R, t)
+        detections = [_detection(R, t), _detection(R, t - [250.0, 0.0, 0.0])]
+        refined, quality = refiner.refine(image, K, detections)
+        assert [d.fit for d in refined] == quality
+        assert refined[0].to_json()["fit"] == round(quality[0], 4)
+        true_fits.append(quality[0])
+        aside_fits.append(quality[1])
+    assert np.median(true_fits) > 0.85 and np.median(aside_fits) < 0.75
+    assert "fit" not in _detection(R, t).to_json()  # not refined: no fit
+
+
 def test_detections_without_pose_or_contours_are_returned_as_they_are(refiner):
     rng = np.random.default_rng(4)
     R, t = rotation(rng), np.array([0.0, 0.0, 700.0])
