@@ -17,11 +17,12 @@ import importlib.metadata as metadata
 import importlib.util
 import re
 import sys
+import warnings
 from pathlib import Path
 
 import click
 
-from .errors import Bislim6dError
+from .errors import Bislim6dError, Bislim6dWarning
 
 #: The runtime's commands: name -> (module, attribute, one-line help).
 COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -164,12 +165,25 @@ def cli() -> None:
     """bislim6d: real-time 6D object pose estimation from a single RGB image."""
 
 
+_PYTHON_SHOWWARNING = warnings.showwarning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Our warnings as one ``Warning: ...`` line on stderr; others as Python shows them."""
+    if issubclass(category, Bislim6dWarning):
+        click.echo(f"Warning: {message}", err=True)
+    else:
+        _PYTHON_SHOWWARNING(message, category, filename, lineno, file, line)
+
+
 def main(args: list[str] | None = None) -> None:
-    """Console entry point: bad input ends with one clear line, never a traceback.
+    """Console entry point: bad input ends with one clear line, never a traceback; what a
+    run works around, with one ``Warning:`` line.
 
     Args:
         args: the command line without the program name (default: ``sys.argv[1:]``).
     """
+    warnings.showwarning = _show_warning
     try:
         cli.main(args, prog_name="bislim6d", standalone_mode=False)
     except click.exceptions.Abort:

@@ -27,6 +27,10 @@ class OptionError(Bislim6dError, ValueError):
     """An option value out of its range (a threshold that is NaN, a count below 1, ...)."""
 
 
+class Bislim6dWarning(UserWarning):
+    """Something the run works around (e.g. a model's default it cannot apply), said once."""
+
+
 def first_line(exc: BaseException) -> str:
     """The first line of an exception's message (a library's, often long), or its type's name."""
     text = str(exc).strip()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import cv2
@@ -14,7 +15,7 @@ from .camera import check_camera, load_camera
 from .contours import contour_sidecar_path, load_contour_models
 from .contract import DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, INPUT_NAME, OUTPUT_NAME
 from .detection import Detection
-from .errors import CameraError, ModelFormatError, OptionError, first_line
+from .errors import Bislim6dWarning, CameraError, ModelFormatError, OptionError, first_line
 from .image import to_bgr8
 from .letterbox import Letterbox, input_tensor
 from .model import load_model
@@ -50,7 +51,7 @@ class PoseEstimator:
             the keypoints) or ``"region"`` (aligning the object's contour with the image,
             ``region.py``; needs the contour sidecar beside the model, see
             ``contours.contour_sidecar_path``); None (default) for the model's
-            ``refine``, else none.
+            ``refine`` (without its sidecar: a ``Bislim6dWarning`` and none), else none.
         max_detections: at most this many detections per image (>= 1).
         tta: test-time augmentation: run the network on the image shifted by each of
             ``TTA_SHIFTS`` and fuse all passes' candidates in one NMS (about
@@ -127,25 +128,32 @@ class PoseEstimator:
         self.postprocessor = PostProcessor(
             self.spec, conf, iou, solver, max_detections, max_per_class, pose
         )
-        self.region_refiner = (
-            self._region_refiner(settings, refine is None) if self.refine == "region" else None
-        )
+        self.region_refiner = None
+        if self.refine == "region":
+            self.region_refiner = self._region_refiner(settings, models_own=refine is None)
+            self.refine = "region" if self.region_refiner is not None else "none"
         self._local = threading.local()
 
-    def _region_refiner(self, settings: RegionSettings | None, models_own: bool) -> RegionRefiner:
+    def _region_refiner(
+        self, settings: RegionSettings | None, models_own: bool
+    ) -> RegionRefiner | None:
         """The refiner over the model's contour sidecar, with ``settings`` (None: the
-        defaults); ModelFormatError without a sidecar, saying how to run without one when
-        the refinement is the model's own (``models_own``)."""
+        defaults). Without a usable sidecar: ModelFormatError when region refinement was
+        asked for, and a Bislim6dWarning and None (no refinement) when it is the model's
+        own default (``models_own``), which is a recommendation, not a requirement."""
         sidecar = contour_sidecar_path(self.model_path)
         try:
             models = load_contour_models(sidecar, self.spec.obj_ids, self.spec.diameters)
         except ModelFormatError as exc:
             if not models_own:
                 raise
-            raise ModelFormatError(
-                f"{exc} (the model's metadata asks for region refinement; pass refine "
-                '"none" / --refine none to run without it)'
-            ) from None
+            warnings.warn(
+                f"{exc}; running without the region refinement that the model's metadata "
+                'asks for (refine="none" / --refine none says so and silences this)',
+                Bislim6dWarning,
+                stacklevel=3,
+            )
+            return None
         control_points = dict(zip(self.spec.obj_ids, self.spec.keypoints_3d, strict=True))
         return RegionRefiner(models, settings, control_points)
 

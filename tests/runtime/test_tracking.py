@@ -7,13 +7,14 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
 from bislim6d.runtime.cli import cli
-from bislim6d.runtime.errors import ModelFormatError, OptionError
+from bislim6d.runtime.errors import Bislim6dWarning, ModelFormatError, OptionError
 from bislim6d.runtime.estimator import PoseEstimator
 from bislim6d.runtime.image import read_image
 from bislim6d.runtime.ply import write_ply
@@ -90,9 +91,6 @@ def asks_for_region(sequence, tmp_path):
 
 def test_a_model_that_asks_for_region_refinement_refines_by_default(sequence, asks_for_region):
     root, model, _ = sequence
-    with pytest.raises(ModelFormatError, match="asks.contours.npz.*--refine none"):
-        PoseEstimator(asks_for_region)  # its sidecar is missing: one error, the way out
-    assert PoseEstimator(asks_for_region, refine="none").region_refiner is None
     sidecar = asks_for_region.with_suffix(".contours.npz")
     sidecar.write_bytes(model.with_suffix(".contours.npz").read_bytes())
     assert PoseEstimator(asks_for_region).refine == "region"
@@ -111,6 +109,31 @@ def test_a_model_that_asks_for_region_refinement_refines_by_default(sequence, as
         assert result.exit_code == 0 and says in result.output, result.output
     described = json.loads(CliRunner().invoke(cli, ["info", str(asks_for_region), "--json"]).output)
     assert described["refine"] == "region"
+
+
+def test_without_its_sidecar_a_model_that_asks_for_refinement_runs_unrefined(
+    sequence, asks_for_region, tmp_path
+):
+    """The model's refinement is a recommendation: without the sidecar the run goes on
+    unrefined with one warning naming it (one ``Warning:`` line from the console);
+    --refine none says so and silences it; --refine region asked for still fails."""
+    with pytest.warns(Bislim6dWarning, match="asks.contours.npz.*--refine none"):
+        estimator = PoseEstimator(asks_for_region)
+    assert estimator.refine == "none" and estimator.region_refiner is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert PoseEstimator(asks_for_region, refine="none").region_refiner is None
+    with pytest.raises(ModelFormatError, match="asks.contours.npz: no contour models"):
+        PoseEstimator(asks_for_region, refine="region")
+    image = sequence[0] / "bop" / "test" / "000001" / "rgb" / "000000.png"
+    code = "from bislim6d.runtime.cli import main; main()"
+    command = [sys.executable, "-c", code, "predict", str(asks_for_region), str(image),
+               "--out", str(tmp_path / "p"), "--no-save-images"]  # fmt: skip
+    proc = subprocess.run(command, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    warned = [line for line in proc.stderr.splitlines() if line.startswith("Warning:")]
+    assert len(warned) == 1 and "asks.contours.npz" in warned[0], proc.stderr
+    assert "1 image, 1 detection" in proc.stdout and "refine" not in proc.stdout
 
 
 def test_refine_steps_without_a_region_refinement_are_refused(sequence):
