@@ -19,6 +19,7 @@ from tqdm import tqdm
 from bislim6d.runtime.commands.options import Probability
 from bislim6d.runtime.contract import ModelSpec
 from bislim6d.runtime.errors import Bislim6dError
+from bislim6d.runtime.estimator import REFINEMENTS
 
 if TYPE_CHECKING:
     from .data import DataSource
@@ -448,7 +449,7 @@ class ThresholdType(Probability):
     "[default: MODEL's stays].",
 )  # fmt: skip
 @click.option(
-    "--refine", type=click.Choice(["none", "lm", "region"]), default=None,
+    "--refine", type=click.Choice(REFINEMENTS), default=None,
     help="Also store the pose refinement MODEL runs with (region needs MODEL.contours.npz "
     "beside it wherever it runs: bislim6d contours); none removes it [default: MODEL's "
     "stays].",

@@ -13,7 +13,13 @@ import numpy as np
 from . import checks
 from .camera import check_camera, load_camera
 from .contours import contour_sidecar_path, load_contour_models
-from .contract import DEFAULT_IOU, DEFAULT_MAX_DETECTIONS, INPUT_NAME, OUTPUT_NAME
+from .contract import (
+    DEFAULT_IOU,
+    DEFAULT_MAX_DETECTIONS,
+    INPUT_NAME,
+    OUTPUT_NAME,
+    STORED_REFINEMENTS,
+)
 from .detection import Detection
 from .errors import Bislim6dWarning, CameraError, ModelFormatError, OptionError, first_line
 from .image import to_bgr8
@@ -24,9 +30,11 @@ from .pnp import PnPSolver
 from .postprocess import PostProcessor, Timings
 from .region import RegionRefiner, RegionSettings
 
-#: Pose refinements: "none", "lm" (keypoint Levenberg-Marquardt), "region" (contour); None
-#: asks for the model's (``ModelSpec.refine``, else "none").
-REFINE_MODES = (None, "none", "lm", "region")
+#: Pose refinements: "none", "lm" (keypoint Levenberg-Marquardt), "region" (contour).
+REFINEMENTS = ("none", *STORED_REFINEMENTS)
+#: What ``refine`` takes: a refinement, or None for the model's (``ModelSpec.refine``, else
+#: "none").
+REFINE_MODES = (None, *REFINEMENTS)
 #: Test-time augmentation: (dx, dy) input px by which each pass shifts the image in its
 #: letterbox. Half a cell of the finest (stride 8) grid along the diagonal, both ways, so
 #: every grid level sees the object at other sub-cell positions.
@@ -101,7 +109,7 @@ class PoseEstimator:
         refine_steps: int | None = None,
     ) -> None:
         if refine not in REFINE_MODES:
-            raise OptionError(f"unknown refinement {refine!r}; choose from {REFINE_MODES[1:]}")
+            raise OptionError(f"unknown refinement {refine!r}; choose from {REFINEMENTS}")
         if refine_steps is not None and refine not in (None, "region"):
             raise OptionError(f'refine_steps applies to refine="region", not {refine!r}')
         settings = None if refine_steps is None else RegionSettings().with_steps(refine_steps)
@@ -131,7 +139,8 @@ class PoseEstimator:
         self.region_refiner = None
         if self.refine == "region":
             self.region_refiner = self._region_refiner(settings, models_own=refine is None)
-            self.refine = "region" if self.region_refiner is not None else "none"
+            if self.region_refiner is None:  # the model's own, without its sidecar
+                self.refine = "none"
         self._local = threading.local()
 
     def _region_refiner(

@@ -11,7 +11,7 @@ import numpy as np
 from .. import checks
 from ..contract import DEFAULT_CONF, DEFAULT_IOU, DEFAULT_MAX_DETECTIONS
 from ..errors import OptionError
-from ..estimator import TTA_SHIFTS, PoseEstimator
+from ..estimator import REFINEMENTS, TTA_SHIFTS, PoseEstimator
 from ..model import BACKENDS, MAX_THREADS
 from ..openvino_backend import DEFAULT_PRECISION, OPENVINO_PRECISIONS
 from ..pnp import PNP_METHODS
@@ -44,7 +44,7 @@ PRECISION_OPTION = click.option(
     "CPUs with bf16 units, AMX or AVX512-BF16; f32 on others); onnxruntime ignores it.",
 )  # fmt: skip
 REFINE_OPTION = click.option(
-    "--refine", type=click.Choice(["none", "lm", "region"]), default=None,
+    "--refine", type=click.Choice(REFINEMENTS), default=None,
     help="Refine each pose: lm (Levenberg-Marquardt on the keypoints, solvePnPRefineLM) or "
     "region (align the object's contour with the image; needs MODEL.contours.npz beside "
     "the model, made by `bislim6d contours`); none for the network's poses alone, the "
